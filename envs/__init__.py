@@ -1,0 +1,1 @@
+"""Environments: finite MDPs (book toy MDPs, gymnasium toy-text) and factories."""

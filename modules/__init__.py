@@ -1,0 +1,1 @@
+"""Algorithms as small functions over tensors (tabular methods) and TensorDict modules."""

@@ -1,0 +1,1 @@
+"""One runnable recipe per algorithm of The Art of Reinforcement Learning: ``python -m recipes.<name>``."""

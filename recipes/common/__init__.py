@@ -1,0 +1,1 @@
+"""What every recipe shares, once: config and CLI, run directory and logging, progress, seeding, checkpoints."""

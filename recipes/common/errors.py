@@ -1,0 +1,10 @@
+"""The one error type for user mistakes: the CLI prints it as one line and exits with status 2."""
+
+
+class ConfigError(ValueError):
+    """An invalid option value. ``str()`` names the option, the value given and what is allowed."""
+
+    def __init__(self, option: str, value, allowed: str):
+        self.option, self.value, self.allowed = option, value, allowed
+        flag = "--" + option.replace("_", "-")
+        super().__init__(f"{flag} {value!r} is not allowed: {allowed}")
