@@ -52,6 +52,9 @@ class FiniteMDP:
         ok = torch.where(self.legal, (rows - 1).abs() < 1e-6, rows == 0)
         assert bool(ok[~self.terminal].all()), f"{self.name}: P[s, a] must sum to 1 for legal actions"
         self._cdf = self.P.cumsum(-1)  # [S, A, S'] for inverse-CDF sampling
+        self._noisy = bool((self.reward_std > 0).any())
+        starts = (self.initial > 0).nonzero().flatten()
+        self._single_start = int(starts[0]) if len(starts) == 1 else None
 
     # --- sizes and names -------------------------------------------------------------------
     @property
@@ -79,6 +82,8 @@ class FiniteMDP:
     # --- sampling, batched over independent copies -------------------------------------------
     def sample_initial(self, n: int, generator: torch.Generator | None = None) -> torch.Tensor:
         """n start states drawn from the initial distribution, shape [n]."""
+        if self._single_start is not None:
+            return torch.full((n,), self._single_start, dtype=torch.int64)
         return torch.multinomial(self.initial.float(), n, replacement=True, generator=generator)
 
     def step(
@@ -98,9 +103,8 @@ class FiniteMDP:
         u = torch.rand(s.shape, generator=generator, dtype=cdf.dtype).unsqueeze(-1) * cdf[..., -1:]
         s_next = torch.searchsorted(cdf, u, right=True).squeeze(-1)
         r = self.reward[s, a, s_next]
-        noisy = self.reward_std[s, a]
-        if bool((noisy > 0).any()):
-            r = r + noisy * torch.randn(s.shape, generator=generator, dtype=r.dtype)
+        if self._noisy:
+            r = r + self.reward_std[s, a] * torch.randn(s.shape, generator=generator, dtype=r.dtype)
         return s_next, r, self.terminal[s_next]
 
     def episodes(self, act, n: int, max_steps: int, generator: torch.Generator | None = None):
