@@ -18,7 +18,8 @@ class Runs:
 
     Budgets are ``num_updates`` (one per run, tensor [B]) or, if ``num_episodes`` is given, a number of
     episodes for every run. ε decays linearly from ``eps_start`` to ``eps_end`` over the budget.
-    With ``num_episodes``, ``first_actions[b, i]`` records the action taken at the start of episode i.
+    With ``num_episodes``, ``first_states[b, i]`` and ``first_actions[b, i]`` record where episode i of run b
+    started and the action taken there (the maximisation-bias experiments count these).
     """
 
     def __init__(self, env: FiniteMDP, num_updates: torch.Tensor, *, eps_start: float = 1.0, eps_end: float = 1.0,
@@ -35,6 +36,7 @@ class Runs:
         self.new_episode = torch.ones(self.B, dtype=torch.bool)
         if num_episodes is not None:
             self.first_actions = torch.full((self.B, num_episodes), -1, dtype=torch.int64)
+            self.first_states = torch.full((self.B, num_episodes), -1, dtype=torch.int64)
         self._steps = 0
 
     @property
@@ -60,6 +62,7 @@ class Runs:
             start = self.new_episode & active
             ep = self.episodes.clamp(max=self.num_episodes - 1)
             self.first_actions[self.rows[start], ep[start]] = a[start]
+            self.first_states[self.rows[start], ep[start]] = self.s[start]
         self.t += active
         self.episodes += terminated & active
         self.s = torch.where(terminated, self.env.sample_initial(self.B, self.g), s_next)

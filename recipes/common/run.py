@@ -69,7 +69,7 @@ class WandbLogger:
         self._run.log(metrics, step=step)
 
     def close(self) -> None:
-        self._run.finish(quiet=True)
+        self._run.finish()
 
 
 class NullLogger:

@@ -1,0 +1,21 @@
+"""Shared test setup: one torch thread (more are slower here), wandb offline, outputs under tmp_path."""
+
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+torch.set_num_threads(1)
+os.environ.setdefault("WANDB_MODE", "offline")
+os.environ.setdefault("WANDB_SILENT", "true")
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = sys.executable
+
+
+@pytest.fixture
+def quiet(tmp_path):
+    """Keyword arguments that keep a recipe's train() silent and inside tmp_path."""
+    return {"run_dir": str(tmp_path / "run"), "logger": "none", "quiet": True}
