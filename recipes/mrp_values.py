@@ -15,11 +15,11 @@ import torch
 
 from modules.tabular import dp
 from modules.tabular.returns import discounted_returns
-from recipes.common.config import TabularConfig, check_positive, check_unit, main
+from recipes.common.config import check_unit, main
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
 from recipes.common.report import values_table
-from recipes.common.tabular import build_env
+from recipes.common.tabular import DPConfig, build_env
 
 # Chapter 2's example episodes (rewards R_1, R_2, …) and their returns at γ = 0.9: 4.58, 8.0, 4.922, 10.0
 CH2_EPISODES = {"[-1,-1,-1,10]": [-1, -1, -1, 10], "[-1,10]": [-1, 10], "[-1,1,-1,-1,10]": [-1, 1, -1, -1, 10],
@@ -27,18 +27,17 @@ CH2_EPISODES = {"[-1,-1,-1,10]": [-1, -1, -1, 10], "[-1,10]": [-1, 10], "[-1,1,-
 
 
 @dataclass
-class Config(TabularConfig):
+class Config(DPConfig):
     env: str = "service-dog-mrp"
     """a Markov reward process: service-dog-mrp or student-mrp"""
     gammas: tuple[float, ...] = (0.0, 0.3, 0.5, 0.7, 0.9, 1.0)
     """discount factors γ in [0, 1]; one table row each"""
-    theta: float = 1e-5
-    """θ: iteration stops when no value changes by more than this"""
+    gamma: float | None = None
+    """a single discount factor γ in [0, 1], instead of --gammas"""
 
     def validate(self) -> None:
         super().validate()
         check_unit(self, "gammas")
-        check_positive(self, "theta")
 
 
 def train(cfg: Config) -> dict:
@@ -49,7 +48,8 @@ def train(cfg: Config) -> dict:
         returns = {name: float(discounted_returns(r, 0.9)[0]) for name, r in CH2_EPISODES.items()}
         run.print("Chapter 2, returns G_0 at γ = 0.9: " + ", ".join(f"{k} → {v:.3f}" for k, v in returns.items()))
         per_gamma, rows = {}, {}
-        for gamma in cfg.gammas:
+        gammas = cfg.gammas if cfg.gamma is None else (cfg.gamma,)
+        for gamma in gammas:
             V, sweeps = dp.mrp_values(mrp, gamma, cfg.theta)  # V ← R + γ P V
             V_exact = dp.mrp_values_exact(mrp, gamma)  # V = (I − γ P)⁻¹ R
             per_gamma[str(gamma)] = {"values": dict(zip(mrp.state_names, V.tolist())),
@@ -58,7 +58,7 @@ def train(cfg: Config) -> dict:
             run.log({f"V/{n}": v for n, v in zip(mrp.state_names, V.tolist())}, step=int(round(gamma * 100)))
         run.print(f"\nV(s) of {mrp.name} by iterative policy evaluation (θ = {cfg.theta}):")
         run.print(values_table(mrp, rows, "γ"))
-        last = per_gamma[str(cfg.gammas[-1])]
+        last = per_gamma[str(gammas[-1])]
         return run.finish(returns=returns, per_gamma=per_gamma, values=last["values"])
 
 

@@ -12,23 +12,17 @@ from dataclasses import dataclass
 from typing import Literal
 
 from modules.tabular import dp
-from recipes.common.config import TabularConfig, check_positive, main
+from recipes.common.config import main
 from recipes.common.report import q_table, tabular_results, values_table
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
-from recipes.common.tabular import build_env
+from recipes.common.tabular import DPConfig, build_env
 
 
 @dataclass
-class Config(TabularConfig):
+class Config(DPConfig):
     policy: Literal["random", "optimal"] = "random"
     """π to evaluate: uniform random over legal actions, or the optimal policy (from value iteration)"""
-    theta: float = 1e-5
-    """θ: sweeps stop when no value changes by more than this"""
-
-    def validate(self) -> None:
-        super().validate()
-        check_positive(self, "theta")
 
 
 def train(cfg: Config) -> dict:

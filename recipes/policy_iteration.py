@@ -12,23 +12,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from modules.tabular import dp
-from recipes.common.config import TabularConfig, check_int, check_positive, main
+from recipes.common.config import check_int, main
 from recipes.common.report import policy_line, q_table, tabular_results, values_table
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
-from recipes.common.tabular import build_env
+from recipes.common.tabular import DPConfig, build_env
 
 
 @dataclass
-class Config(TabularConfig):
-    theta: float = 1e-5
-    """θ: each evaluation stops when no value changes by more than this"""
+class Config(DPConfig):
     eval_sweeps: int | None = None
     """truncate each policy evaluation to k sweeps (generalised policy iteration); default: evaluate fully"""
 
     def validate(self) -> None:
         super().validate()
-        check_positive(self, "theta")
         if self.eval_sweeps is not None:
             check_int(self, "eval_sweeps")
 

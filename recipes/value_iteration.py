@@ -12,21 +12,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from modules.tabular import dp
-from recipes.common.config import TabularConfig, check_positive, main
+from recipes.common.config import main
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
-from recipes.common.tabular import build_env
+from recipes.common.tabular import DPConfig, build_env
 from recipes.policy_iteration import report
 
 
 @dataclass
-class Config(TabularConfig):
-    theta: float = 1e-5
-    """θ: sweeps stop when no value changes by more than this"""
-
-    def validate(self) -> None:
-        super().validate()
-        check_positive(self, "theta")
+class Config(DPConfig):
+    pass
 
 
 def train(cfg: Config) -> dict:

@@ -49,7 +49,7 @@ class TabularConfig(RunConfig):
 # --- validation helpers: each names the option, the value and what is allowed -----------------
 def check_unit(cfg, name: str, *, open_low: bool = False) -> None:
     v = getattr(cfg, name)
-    values = v if isinstance(v, tuple) else (v,)
+    values = v if isinstance(v, tuple) else () if v is None else (v,)
     for x in values:
         if not (0.0 < x <= 1.0 if open_low else 0.0 <= x <= 1.0) or x != x:
             raise ConfigError(name, x, "must be in (0, 1]" if open_low else "must be in [0, 1]")

@@ -18,6 +18,18 @@ from recipes.common.run import Run
 
 
 @dataclass
+class DPConfig(TabularConfig):
+    """Options of the dynamic-programming recipes."""
+
+    theta: float = 1e-5
+    """θ: sweeps stop when no value changes by more than this (the book's delta_threshold)"""
+
+    def validate(self) -> None:
+        super().validate()
+        check_positive(self, "theta")
+
+
+@dataclass
 class SamplingConfig(TabularConfig):
     """Options of the sampling (MC and TD) recipes."""
 
