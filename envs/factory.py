@@ -28,7 +28,7 @@ def parse_env_kwargs(pairs: tuple[str, ...] | list[str]) -> dict:
             continue
         try:
             out[key] = ast.literal_eval(raw)
-        except (ValueError, SyntaxError):
+        except Exception:  # not a Python literal (or an odd one, e.g. an unhashable set): keep the string
             out[key] = raw
     return out
 
@@ -45,9 +45,10 @@ def make_env(name: str, env_kwargs: dict | None = None, *, need_model: bool = Tr
         raise ConfigError("env", name, ALLOWED)
     try:
         model = has_model(name, **env_kwargs)
-    except TypeError as e:  # an unknown keyword argument
-        raise ConfigError("env_kwargs", env_kwargs, f"{name} rejected them ({e})") from None
-    except Exception as e:  # gymnasium fails to build it (e.g. a missing extra): still the user's choice of env
+    except Exception as e:  # gymnasium fails to build it: blame the keyword arguments if there are any
+        if env_kwargs:
+            raise ConfigError("env_kwargs", " ".join(f"{k}={v}" for k, v in env_kwargs.items()),
+                              f"{name} rejected them ({type(e).__name__}: {e})") from None
         raise ConfigError("env", name, f"gymnasium could not make it ({type(e).__name__}: {e}); {ALLOWED}") from None
     if model:
         return mdp_from_gymnasium(name, **env_kwargs)

@@ -156,7 +156,10 @@ class FiniteMDPEnv(EnvBase):
         self.state = torch.zeros(batch_size, dtype=torch.int64)
 
     def _obs(self, s: torch.Tensor) -> TensorDict:
-        return TensorDict(observation=s.clone(), action_mask=self.mdp.legal[s], batch_size=self.batch_size)
+        # A terminal state has no legal action; its mask is all True so that a mask-aware random policy
+        # (ActionMask + rand_action) never faces an empty choice. Stepping from it still raises.
+        mask = self.mdp.legal[s] | self.mdp.terminal[s].unsqueeze(-1)
+        return TensorDict(observation=s.clone(), action_mask=mask, batch_size=self.batch_size)
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         n = max(1, self.batch_size.numel())
