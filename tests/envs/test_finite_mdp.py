@@ -43,16 +43,6 @@ def legal_pairs(mdp, n, generator):
     return s, a
 
 
-def termination_within(mdp, k):
-    """P(a uniformly random legal policy terminates within k steps of the start)."""
-    M = (mdp.random_policy().unsqueeze(-1) * mdp.P).sum(1)  # [S, S']; terminal rows are 0
-    d, mass = mdp.initial.clone(), 0.0
-    for _ in range(k):
-        d = d @ M
-        mass += float(d[mdp.terminal].sum())
-    return mass
-
-
 def masked_env(name, batch_size, seed=0):
     return TransformedEnv(mdp_of(name).to_env(batch_size=batch_size, seed=seed), ActionMask())
 

@@ -64,6 +64,7 @@ def test_deterministic_frozenlake_8x8_by_env_kwargs(quiet):
     assert s["values"]["0"] == pytest.approx(0.9 ** 13, abs=1e-4)  # the shortest path takes 14 steps
 
 
+@pytest.mark.slow
 def test_mc_policy_evaluation_methods(tmp_path):
     # measured max |error| over 5 seeds: first-visit 0.025, every-visit 0.024, incremental Q 0.036
     for method, tol in (("first-visit", 0.08), ("every-visit", 0.08)):
@@ -154,6 +155,7 @@ def test_toy_text_q_learning_finds_the_path(quiet):
     assert state == 15
 
 
+@pytest.mark.slow
 def test_blackjack_monte_carlo(tmp_path):
     kw = dict(env="Blackjack-v1", gamma=1.0, num_runs=20, logger="none", quiet=True)
     s = mc_policy_evaluation.train(mc_policy_evaluation.Config(num_episodes=(200,), run_dir=str(tmp_path / "e"), **kw))
