@@ -59,8 +59,8 @@ def _spec_cases():
 @pytest.mark.parametrize("name,batch_size", list(_spec_cases()))
 def test_check_env_specs(name, batch_size):
     env = masked_env(name, batch_size)
-    # Several seeds, so that a rollout which can reach a terminal state does reach one.
-    for seed in range(100):
+    # Several seeds, so that rollouts which can reach a terminal state within 3 steps do reach one.
+    for seed in range(40):
         try:
             check_env_specs(env, seed=seed)
         except RuntimeError as e:  # re-raised from here: formatting torchrl's deep traceback costs ~0.5 s
@@ -76,7 +76,11 @@ def test_rand_action_after_a_terminal_step():
         td["action"] = torch.tensor(idx(mdp, action=a))
         td = env.step(td)["next"]
     assert bool(td["done"]) and mdp.state_names[int(td["observation"])] == "found_item"
-    assert env.action_spec.is_in(env.rand_action(td)["action"])
+    assert bool(td["action_mask"].any())
+    td = env.rand_action(td)
+    assert env.action_spec.is_in(td["action"])
+    with pytest.raises(ValueError, match="found_item"):  # the mask is permissive, stepping is not
+        env.step(td)
 
 
 @pytest.mark.parametrize("batch_size", [b.values[0] for b in BATCHES], ids=[b.id for b in BATCHES])

@@ -283,8 +283,6 @@ def test_parse_env_kwargs_rejects_non_pairs(pair):
     assert e.value.option == "env_kwargs" and "key=value" in str(e.value)
 
 
-def test_parse_env_kwargs_never_raises_a_raw_exception():
-    try:
-        parse_env_kwargs(["x={[]: 1}"])
-    except ConfigError:
-        pass
+@pytest.mark.parametrize("raw", ["{[]: 1}", "{1, []}", "nan", "1 +", "os.sep"])
+def test_parse_env_kwargs_keeps_odd_literals_as_strings(raw):
+    assert parse_env_kwargs([f"x={raw}"]) == {"x": raw}
