@@ -27,6 +27,9 @@ def save_checkpoint(path: str | Path, state: dict, meta: dict) -> Path:
             torch.save({"meta": meta, "state": state}, f)
             f.flush()
             os.fsync(f.fileno())
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes files private (0600); use the usual permissions
         os.replace(tmp, path)  # atomic on POSIX: readers see the old file or the new one
         dir_fd = os.open(path.parent, os.O_RDONLY)
         try:
