@@ -4,6 +4,7 @@ Tolerances come from 5 seeds × 100 runs at the same budgets (measured max devia
 """
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -120,7 +121,7 @@ def test_double_q_has_smaller_maximisation_bias(env, gap, quiet):
     assert sum(dq[:30]) / 30 < sum(q[:30]) / 30 - gap
     assert sum(dq[-50:]) < sum(q[-50:])
     assert s["optimal_fraction"] == pytest.approx(0.05)
-    assert (quiet and (__import__("pathlib").Path(quiet["run_dir"]) / "biased.png").stat().st_size > 1000)
+    assert (Path(quiet["run_dir"]) / "biased.png").stat().st_size > 1000
 
 
 def test_same_seed_same_summary_bit_for_bit(tmp_path):
@@ -141,7 +142,6 @@ def test_same_seed_same_summary_bit_for_bit(tmp_path):
 def test_multi_budget_recipes_write_a_values_plot(quiet):
     s = td0_policy_evaluation.train(td0_policy_evaluation.Config(num_updates=(100, 300), num_runs=5, **quiet))
     assert set(s["per_budget"]) == {"100", "300"}
-    from pathlib import Path
     assert (Path(quiet["run_dir"]) / "values.png").stat().st_size > 1000
 
 
