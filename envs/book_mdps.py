@@ -133,12 +133,11 @@ PLAYS = [f"play_{c}" for c in "abcdefghijk"]  # the 11 slot machines / actions o
 
 def casino() -> FiniteMDP:
     """Casino MDP (book ch 5, fig 5.8): the right hall pays N(-1, 5²), the left N(0, 0.1²)."""
-    plays_left = {p: (0.0, [(1, "end")]) for p in PLAYS}
     return from_dynamics(
         "casino",
         {
             "center_hall": {"go_left": (0, [(1, "left")]), "go_right": (0, [(1, "right")])},
-            "left": dict(plays_left),
+            "left": {p: (0.0, [(1, "end")]) for p in PLAYS},
             "right": {p: (-1.0, [(1, "end")]) for p in PLAYS},
         },
         start="center_hall",

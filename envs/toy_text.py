@@ -49,10 +49,8 @@ def mdp_from_gymnasium(env_id: str, **kwargs) -> FiniteMDP:
     legal[terminal] = False
     P[terminal] = 0.0
     env.close()
-    names = getattr(core, "action_names", None) or _ACTION_NAMES.get(env_id.split("-")[0], None)
-    actions = list(names) if names and len(names) == A else [str(a) for a in range(A)]
-    return FiniteMDP(env_id, [str(s) for s in range(S)], actions, P, reward, torch.zeros(S, A, dtype=torch.float64),
-                     legal, terminal, initial)
+    return FiniteMDP(env_id, [str(s) for s in range(S)], action_names(env_id, A), P, reward,
+                     torch.zeros(S, A, dtype=torch.float64), legal, terminal, initial)
 
 
 _ACTION_NAMES = {
@@ -61,6 +59,12 @@ _ACTION_NAMES = {
     "Taxi": ["south", "north", "east", "west", "pickup", "dropoff"],
     "Blackjack": ["stick", "hit"],
 }
+
+
+def action_names(env_id: str, num_actions: int) -> list[str]:
+    """Gymnasium's action meanings for the toy-text families, else the indices as strings."""
+    names = _ACTION_NAMES.get(env_id.split("-")[0])
+    return list(names) if names and len(names) == num_actions else [str(a) for a in range(num_actions)]
 
 
 def has_model(env_id: str, **kwargs) -> bool:
@@ -92,8 +96,7 @@ class GymEpisodes:
         S = int(np.prod(self.radix))
         A = int(self.envs[0].action_space.n)
         self.state_names = [",".join(str(int(v)) for v in self._unflatten(i)) for i in range(S)]
-        names = _ACTION_NAMES.get(env_id.split("-")[0])
-        self.action_names = list(names) if names and len(names) == A else [str(a) for a in range(A)]
+        self.action_names = action_names(env_id, A)
         self.legal = torch.ones(S, A, dtype=torch.bool)
         self.terminal = torch.zeros(S, dtype=torch.bool)
         self._seeds = iter(np.random.SeedSequence(seed).generate_state(n_envs).tolist())

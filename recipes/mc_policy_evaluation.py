@@ -45,8 +45,9 @@ def train(cfg: Config) -> dict:
         tables = mc.mc_evaluation(env, pi, cfg.gamma, list(cfg.num_episodes), cfg.num_runs, method=cfg.method, q=cfg.q,
                                   episodes_per_batch=max(1, 4000 // cfg.num_runs) if model else 1,
                                   max_steps=cfg.max_episode_steps, generator=g, progress=bar)
-        means = {b: t.mean(0) for b, t in tables.items()}
-        visited = None if model else (tables[max(tables)] != 0).reshape(cfg.num_runs, env.num_states, -1).any(0).any(-1)
+        means = {b: table.mean(0) for b, (table, _) in tables.items()}
+        visits = tables[max(tables)][1].reshape(cfg.num_runs, env.num_states, -1).sum((0, 2))
+        visited = None if model else visits > 0  # a model-free env lists only the states it has seen
         run.print(f"MC ({cfg.method}) estimate of {'Q' if cfg.q else 'V'}_π, random policy, {env.name}, "
                   f"γ = {cfg.gamma}, mean of {cfg.num_runs} runs:")
         return run.finish(**report_budgets(run, env, means, label="episodes", visited=visited,

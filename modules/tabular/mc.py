@@ -30,6 +30,15 @@ def _accumulate(sums: torch.Tensor, counts: torch.Tensor, run: torch.Tensor, key
     counts.view(-1).index_add_(0, flat, torch.ones_like(G[use]))
 
 
+def _incremental_mean(mean: torch.Tensor, counts: torch.Tensor, run: torch.Tensor, keys: torch.Tensor,
+                      G: torch.Tensor, use: torch.Tensor) -> None:
+    """mean ← mean + (G − mean) / N for every marked visit, in place; over a batch it is the running mean."""
+    batch_sum, batch_n = torch.zeros_like(mean), torch.zeros_like(mean)
+    _accumulate(batch_sum, batch_n, run, keys, G, use)
+    counts += batch_n
+    mean += torch.where(counts > 0, (batch_sum - batch_n * mean) / counts.clamp(min=1), 0.0)
+
+
 def mc_evaluation(env, pi: torch.Tensor, gamma: float, num_episodes: list[int], num_runs: int, *,
                   method: str = "first-visit", q: bool = False, episodes_per_batch: int = 1,
                   max_steps: int = 1000, generator: torch.Generator | None = None, progress=None) -> dict:
@@ -37,7 +46,8 @@ def mc_evaluation(env, pi: torch.Tensor, gamma: float, num_episodes: list[int], 
 
     ``method``: ``first-visit`` or ``every-visit`` average the returns that follow the (first) visits;
     ``incremental`` keeps a running mean V ← V + (G − V)/N over every visit (same estimate, no sums).
-    Runs see budgets as prefixes of one stream of episodes. Returns {budget: table [B, S] or [B, S, A]}.
+    Runs see budgets as prefixes of one stream of episodes. Returns {budget: (table, visits N)}, each
+    [B, S] or [B, S, A].
     """
     S, A = env.num_states, env.num_actions
     K = S * A if q else S
@@ -54,18 +64,15 @@ def mc_evaluation(env, pi: torch.Tensor, gamma: float, num_episodes: list[int], 
             G = discounted_returns(ep.rewards, gamma, ep.mask)  # G_t for every step
             use = first_visit_mask(keys, ep.mask, K) if method == "first-visit" else ep.mask
             if method == "incremental":
-                # V(S_t) ← V(S_t) + (G_t − V(S_t)) / N(S_t); over a batch this is the running mean.
-                batch_sum, batch_n = torch.zeros_like(V), torch.zeros_like(V)
-                _accumulate(batch_sum, batch_n, run, keys, G, use)
-                counts += batch_n
-                V += torch.where(counts > 0, (batch_sum - batch_n * V) / counts.clamp(min=1), 0.0)
+                _incremental_mean(V, counts, run, keys, G, use)  # V(S_t) ← V(S_t) + (G_t − V(S_t)) / N(S_t)
             else:
                 _accumulate(sums, counts, run, keys, G, use)  # V(s) = (sum of G after visits) / N(s)
             done += k
             if progress is not None:
                 progress.update(k)
         table = V.clone() if method == "incremental" else sums / counts.clamp(min=1)
-        out[budget] = table.view(num_runs, S, A) if q else table
+        shape = (num_runs, S, A) if q else (num_runs, S)
+        out[budget] = (table.view(shape), counts.view(shape).clone())
     return out
 
 
@@ -93,10 +100,7 @@ def mc_control(env, gamma: float, num_episodes: list[int], num_runs: int, *, eps
         G = discounted_returns(ep.rewards, gamma, ep.mask)
         use = first_visit_mask(keys, ep.mask, S * A) if first_visit else ep.mask
         # 2. policy evaluation: Q(S_t, A_t) ← Q(S_t, A_t) + (G_t − Q(S_t, A_t)) / N(S_t, A_t)
-        batch_sum, batch_n = torch.zeros_like(Q), torch.zeros_like(Q)
-        _accumulate(batch_sum, batch_n, run, keys, G, use)
-        N += batch_n
-        Q += torch.where(N > 0, (batch_sum - batch_n * Q) / N.clamp(min=1), 0.0)
+        _incremental_mean(Q, N, run, keys, G, use)
         # 3. policy improvement on the states of the episode: π ← ε-soft greedy(Q)
         visited = torch.zeros(num_runs, S, dtype=torch.bool)
         visited[run[ep.mask], ep.states[ep.mask]] = True

@@ -38,19 +38,18 @@ class Runs:
             self.first_actions = torch.full((self.B, num_episodes), -1, dtype=torch.int64)
             self.first_states = torch.full((self.B, num_episodes), -1, dtype=torch.int64)
         self._steps = 0
+        self._update_schedule()
 
-    @property
-    def active(self) -> torch.Tensor:
-        """Which runs still learn, bool [B]."""
+    def _update_schedule(self) -> None:
+        """``active`` (which runs still learn, bool [B]) and ``epsilon`` (ε of each run, linear in its
+        progress through its budget); recomputed once per step, read many times."""
         if self.num_episodes is not None:
-            return self.episodes < self.num_episodes
-        return self.t < self.budget
-
-    @property
-    def epsilon(self) -> torch.Tensor:
-        """ε of each run: linear in its progress through its budget."""
-        done = self.episodes / self.num_episodes if self.num_episodes is not None else self.t / self.budget
-        return linear_epsilon(done.double(), self.eps_start, self.eps_end)
+            self.active = self.episodes < self.num_episodes
+            done = self.episodes / self.num_episodes
+        else:
+            self.active = self.t < self.budget
+            done = self.t / self.budget
+        self.epsilon = linear_epsilon(done.double(), self.eps_start, self.eps_end)
 
     def running(self) -> bool:
         return bool(self.active.any())
@@ -67,6 +66,7 @@ class Runs:
         self.episodes += terminated & active
         self.s = torch.where(terminated, self.env.sample_initial(self.B, self.g), s_next)
         self.new_episode = terminated
+        self._update_schedule()
         self._steps += 1
         if self.bar is not None and self._steps % 256 == 0:
             self.bar.update(256)

@@ -11,7 +11,6 @@ from envs.finite_mdp import FiniteMDP
 from modules.tabular import dp
 from modules.tabular.policies import v_from_q
 from recipes.common.config import TabularConfig, check_int, check_positive, check_unit
-from recipes.common.errors import ConfigError
 from recipes.common.plots import line_plot
 from recipes.common.report import tabular_results, values_table
 from recipes.common.run import Run
@@ -121,8 +120,3 @@ def report_budgets(run: Run, env, tables: dict, *, label: str, reference: torch.
     last = per_budget[str(max(tables, key=int))]
     return {"per_budget": per_budget, **last}
 
-
-def require_model(env, recipe: str) -> FiniteMDP:
-    if not isinstance(env, FiniteMDP):
-        raise ConfigError("env", env.name, f"{recipe} needs a finite MDP with a model")
-    return env
