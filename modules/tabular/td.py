@@ -82,7 +82,8 @@ def td0_evaluation(env: FiniteMDP, pi: torch.Tensor, gamma: float, alpha: float,
         a = sample_action(pi, s, runs.g)
         s_next, r, term = env.step(s, a, runs.g)
         # ---- the TD(0) update: δ_t = R_{t+1} + γ V(S_{t+1}) − V(S_t) ----
-        delta = r + gamma * (~term) * V[rows, s_next] - V[rows, s]
+        v_next = torch.where(term, 0.0, V[rows, s_next])  # V = 0 in terminal states
+        delta = r + gamma * v_next - V[rows, s]
         V[rows, s] += alpha * delta * runs.active
         runs.advance(a, s_next, term)
     return V
@@ -139,22 +140,85 @@ def q_learning(env: FiniteMDP, gamma: float, alpha: float, runs: Runs, double: b
         q_act = (Q1[rows, s] + Q2[rows, s]) / 2 if double else Q1[rows, s]
         a = epsilon_greedy(q_act, legal[s], runs.epsilon, runs.g)
         s_next, r, term = env.step(s, a, runs.g)
-        live = ~term  # the value of a terminal state is 0
+        # (the value of a terminal state is 0; torch.where keeps γ in float64, unlike γ · bool-mask)
         if not double:
             # ---- the Q-learning update: target R + γ max_a' Q(S', a') ----
-            target = r + gamma * live * v_from_q(Q1[rows, s_next], legal[s_next])
+            target = r + gamma * torch.where(term, 0.0, v_from_q(Q1[rows, s_next], legal[s_next]))
             Q1[rows, s, a] += alpha * (target - Q1[rows, s, a]) * active
         else:
             # ---- the Double Q-learning update: one table selects A*, the other evaluates it ----
             coin = torch.rand(runs.B, generator=runs.g) < 0.5
             a1 = greedy_random_ties(Q1[rows, s_next], legal[s_next], runs.g)
             a2 = greedy_random_ties(Q2[rows, s_next], legal[s_next], runs.g)
-            target1 = r + gamma * live * torch.where(live, Q2[rows, s_next, a1], 0.0)
-            target2 = r + gamma * live * torch.where(live, Q1[rows, s_next, a2], 0.0)
+            target1 = r + gamma * torch.where(term, 0.0, Q2[rows, s_next, a1])
+            target2 = r + gamma * torch.where(term, 0.0, Q1[rows, s_next, a2])
             Q1[rows, s, a] += alpha * (target1 - Q1[rows, s, a]) * (active & coin)
             Q2[rows, s, a] += alpha * (target2 - Q2[rows, s, a]) * (active & ~coin)
         runs.advance(a, s_next, term)
     return (Q1 + Q2) / 2 if double else Q1
+
+
+class NStepBuffer:
+    """Each run's last n transitions (S_t, A_t, R_{t+1}), oldest first, for the n-step methods."""
+
+    def __init__(self, B: int, n: int, gamma: float):
+        self.n, self.gamma = n, gamma
+        self.s = torch.zeros(B, n, dtype=torch.int64)
+        self.a = torch.zeros(B, n, dtype=torch.int64)
+        self.r = torch.zeros(B, n, dtype=torch.float64)
+        self.length = torch.zeros(B, dtype=torch.int64)  # transitions waiting in each run's buffer
+        self._rows, self._slots = torch.arange(B), torch.arange(n)
+        self._gammas = gamma ** torch.arange(n, dtype=torch.float64)  # 1, γ, …, γ^{n−1}
+
+    def push(self, s: torch.Tensor, a: torch.Tensor, r: torch.Tensor) -> None:
+        at = self.length.clamp(max=self.n - 1)
+        self.s[self._rows, at], self.a[self._rows, at], self.r[self._rows, at] = s, a, r
+        self.length.add_(1)
+
+    def _oldest(self, bootstrap: torch.Tensor):
+        """(S_t, A_t, G) of each run's oldest transition: G = Σ_k γ^k R_{t+k+1} over the waiting rewards,
+        plus γ^(number waiting) · bootstrap."""
+        waiting = self._slots < self.length.unsqueeze(-1)
+        G = (self.r * self._gammas * waiting).sum(-1) + self.gamma ** self.length.double() * bootstrap
+        return self.s[:, 0], self.a[:, 0], G
+
+    def _drop_oldest(self, mask: torch.Tensor) -> None:
+        for buf in (self.s, self.a, self.r):
+            buf.copy_(torch.where(mask.unsqueeze(-1), buf.roll(-1, dims=1), buf))
+        self.length.sub_(mask.long())
+
+    def updates(self, active: torch.Tensor, terminated: torch.Tensor, bootstrap: torch.Tensor):
+        """The updates due after a step, in order, as (mask, S_t, A_t, G_{t:t+n}): the bootstrapped one of
+        the runs with n transitions waiting, then, for runs whose episode ended, every waiting transition
+        with its plain return (no bootstrap). Apply each before taking the next."""
+        full = active & ~terminated & (self.length == self.n)
+        yield (full, *self._oldest(bootstrap))
+        self._drop_oldest(full)
+        no_bootstrap = torch.zeros_like(bootstrap)
+        for _ in range(self.n):
+            flush = active & terminated & (self.length > 0)
+            if not flush.any():
+                break
+            yield (flush, *self._oldest(no_bootstrap))
+            self._drop_oldest(flush)
+        self.length.mul_(~terminated)
+
+
+def n_step_td(env: FiniteMDP, pi: torch.Tensor, gamma: float, alpha: float, n: int, runs: Runs) -> torch.Tensor:
+    """n-step TD prediction of V_π: V(S_t) ← V(S_t) + α [G_{t:t+n} − V(S_t)], where
+    G_{t:t+n} = R_{t+1} + γ R_{t+2} + … + γ^{n−1} R_{t+n} + γ^n V(S_{t+n}). n = 1 is TD(0). Returns V, [B, S]."""
+    V = torch.zeros(runs.B, env.num_states, dtype=torch.float64)
+    rows, buf = runs.rows, NStepBuffer(runs.B, n, gamma)
+    while runs.running():
+        s, active = runs.s, runs.active
+        a = sample_action(pi, s, runs.g)
+        s_next, r, term = env.step(s, a, runs.g)
+        buf.push(s, a, r)
+        # ---- the n-step TD update of the oldest waiting state(s) ----
+        for mask, s0, _, G in buf.updates(active, term, V[rows, s_next]):
+            V[rows, s0] += alpha * (G - V[rows, s0]) * mask
+        runs.advance(a, s_next, term)
+    return V
 
 
 def n_step_sarsa(env: FiniteMDP, gamma: float, alpha: float, n: int, runs: Runs) -> torch.Tensor:
@@ -165,41 +229,16 @@ def n_step_sarsa(env: FiniteMDP, gamma: float, alpha: float, n: int, runs: Runs)
     updated with the plain return (no bootstrap). n = 1 is SARSA. Returns Q, [B, S, A].
     """
     Q = torch.zeros(runs.B, env.num_states, env.num_actions, dtype=torch.float64)
-    rows, legal = runs.rows, env.legal
-    buf_s = torch.zeros(runs.B, n, dtype=torch.int64)
-    buf_a = torch.zeros(runs.B, n, dtype=torch.int64)
-    buf_r = torch.zeros(runs.B, n, dtype=torch.float64)
-    length = torch.zeros(runs.B, dtype=torch.int64)  # transitions waiting in each run's buffer
-    gammas = gamma ** torch.arange(n, dtype=torch.float64)  # 1, γ, …, γ^{n−1}
-    slots = torch.arange(n)
-
-    def update_oldest(mask: torch.Tensor, q_boot: torch.Tensor) -> None:
-        """Update Q(S_t, A_t) of the oldest buffered transition of the runs in ``mask``, then drop it."""
-        waiting = slots < length.unsqueeze(-1)
-        G = (buf_r * gammas * waiting).sum(-1) + gamma ** length.double() * q_boot  # G_{t:t+n}
-        s0, a0 = buf_s[:, 0], buf_a[:, 0]
-        Q[rows, s0, a0] += alpha * (G - Q[rows, s0, a0]) * mask
-        for buf in (buf_s, buf_a, buf_r):
-            buf.copy_(torch.where(mask.unsqueeze(-1), buf.roll(-1, dims=1), buf))
-        length.sub_(mask.long())
-
+    rows, legal, buf = runs.rows, env.legal, NStepBuffer(runs.B, n, gamma)
     a = epsilon_greedy(Q[rows, runs.s], legal[runs.s], runs.epsilon, runs.g)
     while runs.running():
         s, active = runs.s, runs.active
         s_next, r, term = env.step(s, a, runs.g)
         a_next = epsilon_greedy(Q[rows, s_next], legal[s_next], runs.epsilon, runs.g)
-        at = length.clamp(max=n - 1)
-        buf_s[rows, at], buf_a[rows, at], buf_r[rows, at] = s, a, r
-        length.add_(1)
-        # ---- the n-step update (bootstrapped), when n transitions are waiting ----
-        update_oldest(active & ~term & (length == n), Q[rows, s_next, a_next])
-        # ---- at the end of an episode: update every waiting transition with the plain return ----
-        for _ in range(n):
-            flush = active & term & (length > 0)
-            if not flush.any():
-                break
-            update_oldest(flush, torch.zeros(runs.B, dtype=torch.float64))
-        length.mul_(~term)
+        buf.push(s, a, r)
+        # ---- the n-step update: bootstrapped when n transitions wait, plain returns at an episode's end ----
+        for mask, s0, a0, G in buf.updates(active, term, Q[rows, s_next, a_next]):
+            Q[rows, s0, a0] += alpha * (G - Q[rows, s0, a0]) * mask
         s_new = runs.advance(a, s_next, term)
         a = torch.where(term, epsilon_greedy(Q[rows, s_new], legal[s_new], runs.epsilon, runs.g), a_next)
     return Q

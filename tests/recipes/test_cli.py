@@ -62,6 +62,10 @@ BAD = [
     ("value_iteration", ["--env", "FrozenLake-v1", "--env-kwargs", "no_such_arg=1"], "--env-kwargs"),
     ("value_iteration", ["--env-kwargs", "map_name=8x8"], "--env-kwargs"),  # book MDPs take none
     ("td0_policy_evaluation", ["--env", "CartPole-v1"], "--env"),  # not a finite MDP
+    ("td0_policy_evaluation", ["--n", "0"], "--n"),
+    ("td0_policy_evaluation", ["--q", "--n", "3"], "--n"),  # n-step TD is for V only
+    ("mc_policy_evaluation", ["--max-episode-steps", "0"], "--max-episode-steps"),
+    ("sarsa", ["--num-runs", "-3"], "--num-runs"),
 ]
 
 
@@ -73,6 +77,29 @@ def test_bad_input_is_one_line_exit_2_naming_the_option(recipe, argv, option, mo
     assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], err
     assert "Traceback" not in err
     assert not (tmp_path / "r").exists()  # validation happens before any work
+
+
+TINY = {  # a few seconds at most each: the CLI path of every recipe, end to end
+    "mrp_values": [], "policy_evaluation": [], "policy_iteration": [], "value_iteration": [],
+    "mc_policy_evaluation": ["--num-episodes", "20", "--num-runs", "4"],
+    "mc_control": ["--num-episodes", "5", "20", "--num-runs", "4"],
+    "td0_policy_evaluation": ["--num-updates", "50", "--num-runs", "4", "--n", "2"],
+    "sarsa": ["--num-updates", "50", "100", "--num-runs", "4"],
+    "q_learning": ["--num-updates", "50", "--num-runs", "4"],
+    "double_q_learning": ["--num-episodes", "10", "--num-runs", "8"],
+    "n_step_sarsa": ["--num-updates", "50", "--num-runs", "4", "--n", "1", "2"],
+}
+
+
+@pytest.mark.parametrize("recipe", RECIPES)
+def test_every_recipe_runs_from_the_cli(recipe, monkeypatch, capsys, tmp_path):
+    run_dir = tmp_path / "r"
+    code, out, err = run_main(recipe, [*TINY[recipe], "--run-dir", str(run_dir), "--logger", "csv"], monkeypatch, capsys)
+    assert code == 0, err
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert summary["recipe"] == recipe and summary["env"] == json.loads((run_dir / "config.json").read_text())["env"]
+    assert summary["values"] and all(v == v for v in summary["values"].values())  # present, no NaN
+    assert "summary.json" in out and (run_dir / "metrics.csv").exists()
 
 
 def test_unknown_env_message_lists_the_allowed_names(monkeypatch, capsys, tmp_path):

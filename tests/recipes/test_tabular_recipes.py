@@ -93,6 +93,11 @@ def test_td0_policy_evaluation(quiet):
     assert close(s["values"], V_RANDOM, 0.15)  # measured max |error| over 5 seeds: 0.068
 
 
+def test_n_step_td_policy_evaluation(quiet):
+    s = td0_policy_evaluation.train(td0_policy_evaluation.Config(n=3, num_updates=(20000,), **quiet))
+    assert close(s["values"], V_RANDOM, 0.4)  # measured max |error| over 5 seeds: 0.19
+
+
 def test_q_learning_reaches_v_star_at_20000_updates(quiet):
     s = q_learning.train(q_learning.Config(num_updates=(20000,), **quiet))
     assert close(s["values"], V_STAR, 0.05), s["values"]  # the bar; measured over 5 seeds: 0.0007

@@ -71,14 +71,15 @@ def test_one_q_learning_update_by_hand():
     assert Q[0, :2, 0].tolist() == pytest.approx([0.1 + 0.1 * (1 + 0.1 - 0.1), 0.2])
 
 
-@pytest.mark.parametrize("algo", ["q", "double_q", "sarsa", "n_step_2", "n_step_3", "td0"])
+@pytest.mark.parametrize("algo", ["q", "double_q", "sarsa", "n_step_2", "n_step_3", "td0", "n_step_td_2"])
 def test_td_methods_converge_on_a_chain(algo):
     mdp, gamma = chain(), 0.5
     runs = td.Runs(mdp, torch.full((4,), 3000), eps_start=0.0, eps_end=0.0, generator=g())
     fns = {"q": lambda: td.q_learning(mdp, gamma, 0.05, runs), "double_q": lambda: td.q_learning(mdp, gamma, 0.05, runs, double=True),
            "sarsa": lambda: td.sarsa(mdp, gamma, 0.05, runs), "n_step_2": lambda: td.n_step_sarsa(mdp, gamma, 0.05, 2, runs),
            "n_step_3": lambda: td.n_step_sarsa(mdp, gamma, 0.05, 3, runs),
-           "td0": lambda: td.td0_evaluation(mdp, mdp.random_policy(), gamma, 0.05, runs).unsqueeze(-1)}
+           "td0": lambda: td.td0_evaluation(mdp, mdp.random_policy(), gamma, 0.05, runs).unsqueeze(-1),
+           "n_step_td_2": lambda: td.n_step_td(mdp, mdp.random_policy(), gamma, 0.05, 2, runs).unsqueeze(-1)}
     Q = fns[algo]()
     assert Q[:, :2, 0].mean(0).tolist() == pytest.approx([1 + 2 * gamma, 2.0], abs=1e-3)
 
@@ -89,6 +90,19 @@ def test_n_step_return_by_hand():
     runs = td.Runs(mdp, torch.tensor([2]), eps_start=0.0, eps_end=0.0, generator=g())
     Q = td.n_step_sarsa(mdp, 0.5, 1.0, 2, runs)  # α = 1: Q becomes the target
     assert Q[0, :2, 0].tolist() == [2.0, 2.0]
+
+
+@pytest.mark.parametrize("one_step, n_step", [
+    (lambda m, r: td.td0_evaluation(m, m.random_policy(), 0.9, 0.1, r),
+     lambda m, r: td.n_step_td(m, m.random_policy(), 0.9, 0.1, 1, r)),
+    (lambda m, r: td.sarsa(m, 0.9, 0.1, r), lambda m, r: td.n_step_sarsa(m, 0.9, 0.1, 1, r)),
+], ids=["td", "sarsa"])
+def test_n_step_with_n_1_is_the_one_step_method_bit_for_bit(one_step, n_step):
+    mdp = service_dog()
+    budgets = torch.tensor([300, 3000]).repeat_interleave(5)
+    a = one_step(mdp, td.Runs(mdp, budgets, eps_start=1.0, eps_end=0.01, generator=g(2)))
+    b = n_step(mdp, td.Runs(mdp, budgets, eps_start=1.0, eps_end=0.01, generator=g(2)))
+    assert torch.equal(a, b)
 
 
 def test_runs_respect_each_budget():
