@@ -7,7 +7,7 @@ import sys
 from dataclasses import dataclass
 from typing import Callable, Literal, TypeVar
 
-from recipes.common.errors import ConfigError
+from recipes.common.errors import ConfigError, TrainingError
 
 C = TypeVar("C")
 
@@ -93,6 +93,9 @@ def main(config_cls: type[C], train: Callable[[C], object], description: str | N
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
+    except TrainingError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(1)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         sys.exit(130)

@@ -8,3 +8,7 @@ class ConfigError(ValueError):
         self.option, self.value, self.allowed = option, value, allowed
         flag = "--" + option.replace("_", "-")
         super().__init__(f"{flag} {value!r} is not allowed: {allowed}")
+
+
+class TrainingError(RuntimeError):
+    """A run that cannot go on (a NaN/inf loss); the message says where it stopped and what was kept."""

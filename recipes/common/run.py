@@ -39,9 +39,12 @@ class CSVLogger:
     """metrics.csv in the run directory, one row per (step, name, value)."""
 
     def __init__(self, run_dir: Path):
-        self._f = open(run_dir / "metrics.csv", "w", newline="")
+        path = run_dir / "metrics.csv"
+        resumed = path.is_file()  # a resumed run appends to its metrics
+        self._f = open(path, "a", newline="")
         self._w = csv.writer(self._f)
-        self._w.writerow(["step", "name", "value"])
+        if not resumed:
+            self._w.writerow(["step", "name", "value"])
 
     def log(self, metrics: dict, step: int) -> None:
         for k, v in metrics.items():
@@ -67,6 +70,11 @@ class WandbLogger:
 
     def log(self, metrics: dict, step: int) -> None:
         self._run.log(metrics, step=step)
+
+    def log_video(self, name: str, path: Path, step: int) -> None:
+        import wandb
+
+        self._run.log({name: wandb.Video(str(path), format="mp4")}, step=step)
 
     def close(self) -> None:
         self._run.finish()

@@ -1,0 +1,125 @@
+"""Gymnasium environments for the deep recipes, as batched TorchRL envs.
+
+    env = make_env("CartPole-v1", num_envs=8, seed=0)                 # batch [8]
+    env = make_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training form
+    env = make_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
+
+Every env is a gymnasium sync vector env inside one TorchRL ``GymWrapper``, so a batch of N envs costs one
+TorchRL step (TorchRL adds ~0.3-1 ms per step on this CPU; batching amortises it). Vector envs reset
+themselves in the same step; TorchRL puts the true final observation in ``("next", "observation")``.
+Each env's ``("next", "episode_reward")`` sums the raw reward, so Atari reports the game score while
+learning from clipped rewards.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torchrl.envs import (CatFrames, Compose, DoubleToFloat, GymWrapper, RenameTransform, RewardClipping, RewardSum,
+                          TransformedEnv, UnsqueezeTransform)
+from torchrl.envs.libs.gym import default_info_dict_reader
+from torchrl.data import Unbounded
+
+from recipes.common.errors import ConfigError
+
+ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
+ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
+
+
+def is_atari(env_id: str) -> bool:
+    return env_id.startswith("ALE/") or "NoFrameskip" in env_id
+
+
+class LifeLoss(gym.Wrapper):
+    """Adds ``info["life_lost"]``: a life was lost (or the game ended). Terminal for learning only (book ch 7)."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._lives = info.get("lives", 0)
+        info["life_lost"] = False
+        return obs, info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        lives = info.get("lives", 0)
+        info["life_lost"] = bool(terminated or lives < self._lives)
+        self._lives = lives
+        return obs, reward, terminated, truncated, info
+
+
+def _atari(env_id: str, sticky: float, render: bool) -> gym.Env:
+    """Book preprocessing: 1-30 no-ops at reset, frame skip 4 with a max over the last two frames, 84×84 gray."""
+    import ale_py
+
+    gym.register_envs(ale_py)
+    env = gym.make(env_id, frameskip=1, repeat_action_probability=sticky, max_num_frames_per_episode=ATARI_MAX_FRAMES,
+                   render_mode="rgb_array" if render else None)
+    env = gym.wrappers.AtariPreprocessing(env, noop_max=30, frame_skip=ATARI_FRAME_SKIP, screen_size=84,
+                                          terminal_on_life_loss=False, grayscale_obs=True)
+    return LifeLoss(env)
+
+
+def check_env_id(env_id: str) -> gym.Env:
+    """Makes one env to inspect its spaces; an unknown id is a ConfigError naming the option."""
+    try:
+        if is_atari(env_id):
+            return _atari(env_id, 0.0, False)
+        return gym.make(env_id)
+    except (gym.error.Error, ModuleNotFoundError, ImportError) as e:
+        raise ConfigError("env", env_id, f"not a gymnasium environment here ({type(e).__name__}: {e}); "
+                          "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, ALE/Pong-v5, ALE/Breakout-v5") from None
+
+
+def require_discrete(env_id: str, recipe: str) -> int:
+    """Number of actions, or a ConfigError if the action space is not Discrete (e.g. DQN on Pendulum-v1)."""
+    probe = check_env_id(env_id)
+    space = probe.action_space
+    probe.close()
+    if not isinstance(space, gym.spaces.Discrete):
+        raise ConfigError("env", env_id, f"{recipe} needs a discrete action space (one Q-value per action); "
+                          f"{env_id} has {space}. Use a discrete env such as CartPole-v1 or ALE/Pong-v5")
+    return int(space.n)
+
+
+def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, sticky_actions: float = 0.0,
+             render: bool = False) -> TransformedEnv:
+    """A batch of ``num_envs`` envs with ``episode_reward``; Atari gets the book's pipeline.
+
+    Atari, ``train=True``: rewards clipped to ±1 for learning, ``life_lost`` as the learning terminal.
+    ``train=False`` (evaluation): raw rewards, whole games. ``render`` keeps rgb frames for video.
+    """
+    atari = is_atari(env_id)
+    make_one = (lambda: _atari(env_id, sticky_actions, render)) if atari else (
+        lambda: gym.make(env_id, render_mode="rgb_array" if render else None))
+    vec = gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    base = GymWrapper(vec, device="cpu")
+    transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
+    if atari:
+        base.set_info_dict_reader(default_info_dict_reader(
+            ["life_lost"], spec={"life_lost": Unbounded(shape=(num_envs, 1), dtype=torch.bool)}))
+        transforms += [
+            RenameTransform(["observation"], ["pixels"], create_copy=False),
+            UnsqueezeTransform(dim=-3, in_keys=["pixels"]),  # [84, 84] → [1, 84, 84]
+            CatFrames(N=4, dim=-3, in_keys=["pixels"]),  # s_t = the last 4 frames (repeated at reset)
+        ]
+        if train:
+            transforms.append(RewardClipping(-1.0, 1.0))
+    elif base.observation_spec["observation"].dtype == torch.float64:
+        transforms.append(DoubleToFloat())  # MuJoCo observations are float64
+    env = base.append_transform(Compose(*transforms)) if isinstance(base, TransformedEnv) else TransformedEnv(
+        base, Compose(*transforms))  # a vector GymWrapper already comes as a TransformedEnv
+    env.set_seed(seed)
+    return env
+
+
+def vector_env(env) -> gym.vector.SyncVectorEnv:
+    """The gymnasium vector env inside a ``make_env`` env (for rendering frames)."""
+    base = env.base_env
+    while not isinstance(getattr(base, "_env", None), gym.vector.VectorEnv):
+        base = base.base_env
+    return base._env
+
+
+def obs_dim(env) -> int:
+    return int(np.prod(env.observation_spec["observation"].shape[1:]))

@@ -1,0 +1,214 @@
+"""Chapter 7: deep Q-learning, from naive online updates to DQN (replay memory D + target network θ⁻).
+
+    python -m recipes.dqn                                          # DQN on CartPole-v1, CPU settings (~1-2 min)
+    python -m recipes.dqn --no-replay --no-target-network          # 7.4 naive deep Q-learning
+    python -m recipes.dqn --no-target-network                      # 7.5 with experience replay only
+    python -m recipes.dqn --no-replay                              # 7.6 with a target network only
+    python -m recipes.dqn --preset book                            # the book's settings: 1M steps, 50 evaluations
+    python -m recipes.dqn --env ALE/Pong-v5 --preset book          # the book's Atari DQN (Nature CNN, replay 1M)
+
+Algorithm (book 7.6), with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻):
+    for each step: a ~ ε-greedy(Q(s, ·; θ)); store (s, a, r, s') in D
+    every `update_every` steps: sample a minibatch from D; θ ← θ − lr ∇θ (y − Q(s, a; θ))²
+    every C updates: θ⁻ ← θ
+
+Variants swap one component (see double_dqn.py, prioritized_dqn.py, dueling_dqn.py):
+    train(cfg, make_loss=..., make_buffer=..., make_network=...)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate
+
+from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_env, obs_dim, require_discrete
+from modules.networks import mlp_q_net, nature_cnn
+from recipes.common.config import check_int, check_positive, check_unit, main
+from recipes.common.errors import ConfigError
+from recipes.common.learning import Attributes, LearningConfig, Trainer, apply_preset
+from recipes.common.seeding import seed_everything
+
+
+@dataclass
+class Config(LearningConfig):
+    env: str = "CartPole-v1"
+    """gymnasium id with discrete actions: CartPole-v1, MountainCar-v0, Acrobot-v1, or any ALE id (ALE/Pong-v5, ...)"""
+    preset: Literal["cpu", "book"] = "cpu"
+    """cpu: settings that learn CartPole in minutes; book: the book's settings for this env (classic or Atari)
+    for every option left at its default"""
+    replay: bool = True
+    """experience replay D (--no-replay: learn online from the latest transitions, book 7.4/7.6)"""
+    target_network: bool = True
+    """target network θ⁻ for y (--no-target-network: bootstrap from θ itself, book 7.4/7.5)"""
+    gamma: float = 0.99
+    """discount factor γ"""
+    lr: float = 2.3e-3
+    """Adam learning rate"""
+    batch_size: int = 64
+    """minibatch size sampled from D"""
+    buffer_size: int = 100_000
+    """capacity of D in transitions"""
+    buffer_storage: Literal["memory", "memmap"] = "memory"
+    """where D lives: memory, or memmap files under <run-dir>/replay (for buffers larger than RAM)"""
+    learning_starts: int = 1_000
+    """transitions in D before the first update; ε starts decaying after them"""
+    update_every: int = 4
+    """environment frames per gradient update (frames_per_batch / update_every updates per batch)"""
+    frames_per_batch: int = 256
+    """frames collected between update phases (a multiple of num_envs and of update_every)"""
+    target_update_every: int = 64
+    """C: copy θ into θ⁻ every C gradient updates"""
+    epsilon_start: float = 1.0
+    """ε of the behaviour policy at the start"""
+    epsilon_end: float = 0.04
+    """ε after the decay"""
+    epsilon_decay_frames: int = 8_000
+    """frames over which ε falls linearly from epsilon_start to epsilon_end"""
+    eval_epsilon: float = 0.0
+    """ε of the evaluation policy (0: greedy; the book evaluates with 0.01 or 0.05)"""
+    hidden: tuple[int, ...] = (256, 256)
+    """hidden layer sizes of the MLP Q-network (classic control; the book uses 64 64)"""
+    max_grad_norm: float | None = 10.0
+    """clip the gradient norm (none: no clipping, as in the book)"""
+    sticky_actions: float = 0.0
+    """Atari: probability of repeating the previous action (0 = the book's NoFrameskip-v4; ALE v5 default 0.25)"""
+    total_frames: int = 60_000
+    eval_every: int = 4_000
+
+    def validate(self) -> None:
+        super().validate()
+        check_unit(self, "gamma")
+        check_unit(self, "epsilon_start")
+        check_unit(self, "epsilon_end")
+        check_unit(self, "eval_epsilon")
+        check_unit(self, "sticky_actions")
+        check_positive(self, "lr")
+        for name in ("batch_size", "buffer_size", "update_every", "frames_per_batch", "target_update_every",
+                     "epsilon_decay_frames"):
+            check_int(self, name)
+        check_int(self, "learning_starts", lo=0)
+        if self.epsilon_end > self.epsilon_start:
+            raise ConfigError("epsilon_end", self.epsilon_end, f"must be <= --epsilon-start {self.epsilon_start}")
+        for name in ("num_envs", "update_every"):
+            if self.frames_per_batch % getattr(self, name):
+                raise ConfigError("frames_per_batch", self.frames_per_batch,
+                                  f"must be a multiple of --{name.replace('_', '-')} {getattr(self, name)}")
+        if self.max_grad_norm is not None:
+            check_positive(self, "max_grad_norm")
+
+
+# The book's settings (book.md, chapter 7). Atari counts agent steps; one step is 4 emulator frames.
+BOOK_CLASSIC = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=100_000, learning_starts=10_000, hidden=(64, 64),
+                    update_every=2, frames_per_batch=2, target_update_every=200, epsilon_end=0.01,
+                    epsilon_decay_frames=100_000, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000)
+BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, learning_starts=50_000,
+                  update_every=4, frames_per_batch=4, target_update_every=2_500, epsilon_end=0.1,
+                  epsilon_decay_frames=1_000_000, max_grad_norm=None, total_frames=50_000_000 // ATARI_FRAME_SKIP,
+                  eval_every=250_000, checkpoint_every=250_000, checkpoint_buffer=False, buffer_storage="memmap",
+                  eval_epsilon=0.01)
+
+
+def book_settings(cfg: Config) -> dict:
+    if is_atari(cfg.env):
+        return BOOK_ATARI
+    # the book evaluates DQN with ε 0.01 and the other three variants with 0.05
+    return {**BOOK_CLASSIC, "eval_epsilon": 0.01 if cfg.replay and cfg.target_network else 0.05}
+
+
+# --- components: each is a one-line swap for a variant ------------------------------------------
+def make_network(cfg: Config, env, num_actions: int) -> torch.nn.Module:
+    """Q(s, ·; θ): Nature CNN on Atari frames, MLP otherwise."""
+    return nature_cnn(num_actions) if is_atari(cfg.env) else mlp_q_net(obs_dim(env), num_actions, cfg.hidden)
+
+
+def make_loss(cfg: Config, actor: QValueActor) -> DQNLoss:
+    """(y − Q(s, a; θ))² with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻)."""
+    return DQNLoss(actor, loss_function="l2", delay_value=cfg.target_network)
+
+
+def make_buffer(cfg: Config, run_dir):
+    """D: uniform replay (Atari stores each 84×84 frame once, rebuilding the 4-frame stacks when sampling)."""
+    if is_atari(cfg.env):
+        from modules.frame_replay import FrameStackReplay
+
+        return FrameStackReplay(cfg.buffer_size, cfg.num_envs, batch_size=cfg.batch_size,
+                                scratch_dir=run_dir / "replay" if cfg.buffer_storage == "memmap" else None)
+    storage = (LazyMemmapStorage(cfg.buffer_size, scratch_dir=run_dir / "replay", existsok=True)
+               if cfg.buffer_storage == "memmap" else LazyTensorStorage(cfg.buffer_size))
+    return TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
+
+
+def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_loss=make_loss,
+          make_buffer=make_buffer, after_update=None, book=book_settings) -> dict:
+    """Trains and returns the summary. A variant swaps components; ``after_update(cfg, buffer, sample,
+    progress)`` runs after each gradient step (PER updates priorities there); ``book(cfg)`` gives --preset book."""
+    if cfg.preset == "book":
+        cfg = apply_preset(cfg, book(cfg))
+    cfg.validate()
+    num_actions = require_discrete(cfg.env, recipe)
+    seed_everything(cfg.seed)
+    atari = is_atari(cfg.env)
+    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions)
+    eval_env = make_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False,
+                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+
+    in_key = "pixels" if atari else "observation"
+    q_net = make_network(cfg, env, num_actions)  # Q(s, ·; θ)
+    actor = QValueActor(q_net, in_keys=[in_key], spec=env.action_spec)  # a = argmax_a Q(s, a; θ)
+    explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
+                            annealing_num_steps=cfg.epsilon_decay_frames)
+    policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy
+    eval_policy = (TensorDictSequential(actor, EGreedyModule(env.action_spec, eps_init=cfg.eval_epsilon,
+                                                             eps_end=cfg.eval_epsilon)) if cfg.eval_epsilon else actor)
+
+    loss_module = make_loss(cfg, actor)
+    loss_module.make_value_estimator(gamma=cfg.gamma)
+    if atari:  # losing a life ends the episode for learning only; the score counts whole games
+        loss_module.set_keys(terminated="life_lost")
+    target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every) \
+        if cfg.target_network else None  # θ⁻ ← θ every C updates
+    optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.lr)
+
+    with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30) as tr:
+        buffer = make_buffer(cfg, tr.dir) if cfg.replay else None  # D
+        tr.track(loss=loss_module, optim=optim, explore=explore, buffer=buffer,
+                 target_sync=Attributes(target_sync, "counter") if target_sync else None)
+        collector = Collector(env, policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
+                              auto_register_policy_transforms=False)
+        updates_per_batch = cfg.frames_per_batch // cfg.update_every if cfg.replay else 1
+        for data in tr.batches(collector):
+            data = data.exclude("collector")
+            if buffer is not None:
+                buffer.extend(data if atari else data.reshape(-1))  # store (s, a, r, s') in D
+            ready = len(buffer) >= cfg.learning_starts if buffer is not None else tr.frames >= cfg.learning_starts
+            if not ready:
+                continue
+            explore.step(data.numel())  # ε decays once learning has started
+            for _ in range(updates_per_batch):
+                # ---- the update: θ ← θ − lr ∇θ (y − Q(s, a; θ))² on a minibatch ----------------------
+                sample = buffer.sample() if buffer is not None else data.reshape(-1)
+                loss = loss_module(sample)["loss"]
+                tr.check_finite(loss)
+                optim.zero_grad()
+                loss.backward()
+                if cfg.max_grad_norm is not None:
+                    torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.max_grad_norm)
+                optim.step()
+                if target_sync is not None:
+                    target_sync.step()
+                if after_update is not None:
+                    after_update(cfg, buffer, sample, tr.frames / cfg.total_frames)
+                tr.updates += 1
+            tr.log({"train/loss": loss.item(), "train/epsilon": explore.eps.item()})
+        return tr.finish()
+
+
+if __name__ == "__main__":
+    main(Config, train, description=__doc__)
