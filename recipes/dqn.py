@@ -145,8 +145,12 @@ def make_buffer(cfg: Config, run_dir):
     return TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
 
 
+def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
+    return torch.optim.Adam(params, lr=cfg.lr)
+
+
 def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_loss=make_loss,
-          make_buffer=make_buffer, after_update=None, book=book_settings) -> dict:
+          make_buffer=make_buffer, make_optimizer=make_optimizer, after_update=None, book=book_settings) -> dict:
     """Trains and returns the summary. A variant swaps components; ``after_update(cfg, buffer, sample,
     progress)`` runs after each gradient step (PER updates priorities there); ``book(cfg)`` gives --preset book."""
     if cfg.preset == "book":
@@ -174,7 +178,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
         loss_module.set_keys(terminated="life_lost")
     target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every) \
         if cfg.target_network else None  # θ⁻ ← θ every C updates
-    optim = torch.optim.Adam(loss_module.parameters(), lr=cfg.lr)
+    optim = make_optimizer(cfg, loss_module.parameters())
 
     with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30) as tr:
         buffer = make_buffer(cfg, tr.dir) if cfg.replay else None  # D
