@@ -115,6 +115,11 @@ BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, l
                   eval_epsilon=0.01)
 
 
+# Keys stored in D besides the observation: DQNLoss reads action, reward, done/terminated (life_lost on Atari).
+KEEP = ("action", ("next", "reward"), ("next", "done"), ("next", "terminated"), ("next", "truncated"),
+        ("next", "life_lost"))
+
+
 def book_settings(cfg: Config) -> dict:
     if is_atari(cfg.env):
         return BOOK_ATARI
@@ -146,7 +151,7 @@ def make_buffer(cfg: Config, run_dir):
 
 
 def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
-    return torch.optim.Adam(params, lr=cfg.lr)
+    return torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
 
 
 def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_loss=make_loss,
@@ -188,7 +193,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
                               auto_register_policy_transforms=False)
         updates_per_batch = cfg.frames_per_batch // cfg.update_every if cfg.replay else 1
         for data in tr.batches(collector):
-            data = data.exclude("collector")
+            data = data.select(*KEEP, in_key, ("next", in_key), strict=False)  # what D needs (Atari: 7 KB/step)
             if buffer is not None:
                 buffer.extend(data if atari else data.reshape(-1))  # store (s, a, r, s') in D
             ready = len(buffer) >= cfg.learning_starts if buffer is not None else tr.frames >= cfg.learning_starts
