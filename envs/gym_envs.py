@@ -97,10 +97,11 @@ def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, stick
     transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
     if atari:
         base.set_info_dict_reader(default_info_dict_reader(
-            ["life_lost"], spec={"life_lost": Unbounded(shape=(num_envs, 1), dtype=torch.bool)}))
+            ["life_lost"], spec={"life_lost": Unbounded(shape=(num_envs,), dtype=torch.bool)}))
         transforms += [
             RenameTransform(["observation"], ["pixels"], create_copy=False),
             UnsqueezeTransform(dim=-3, in_keys=["pixels"]),  # [84, 84] → [1, 84, 84]
+            UnsqueezeTransform(dim=-1, in_keys=["life_lost"]),  # [N] → [N, 1], like terminated
             CatFrames(N=4, dim=-3, in_keys=["pixels"]),  # s_t = the last 4 frames (repeated at reset)
         ]
         if train:
