@@ -35,7 +35,7 @@ from recipes.common.run import Run
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # TorchRL logs spec checks at INFO on every env build
 
 # Options that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video")
+RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return")
 
 
 @dataclass
@@ -58,6 +58,8 @@ class LearningConfig(RunConfig):
     """continue the run in this run directory from its checkpoint (same options; --total-frames may grow)"""
     save_video: bool = False
     """record the first episode of each evaluation to <run-dir>/videos/*.mp4 (and to wandb)"""
+    stop_return: float | None = None
+    """stop early once an evaluation's mean return reaches this (e.g. 475 on CartPole-v1); none: use the budget"""
 
     def validate(self) -> None:
         super().validate()
@@ -195,7 +197,7 @@ class Trainer:
         """Yields the collector's batches until ``total_frames``; between batches evaluates, logs, checkpoints."""
         if self.cfg.resume:
             self._restore()
-        if self.frames >= self.cfg.total_frames:
+        if self.frames >= self.cfg.total_frames or self.solved:
             return
         self._new_episodes(collector)
         with self.run.progress(self.cfg.total_frames, "frames", unit="frame") as bar:
@@ -211,7 +213,7 @@ class Trainer:
                     bar.set_postfix(eval_return=f"{self.eval_history[-1][1]:.1f}")
                     self._next_eval += self.cfg.eval_every * max(1, math.ceil(
                         (self.frames - self._next_eval + 1) / self.cfg.eval_every))
-                if self.frames >= self.cfg.total_frames:
+                if self.frames >= self.cfg.total_frames or self.solved:
                     break
                 if self.frames >= self._next_ckpt:
                     self.save()
@@ -219,6 +221,11 @@ class Trainer:
                         (self.frames - self._next_ckpt + 1) / self.cfg.checkpoint_every))
                     self._new_episodes(collector)
         collector.shutdown()
+
+    @property
+    def solved(self) -> bool:
+        stop = self.cfg.stop_return
+        return stop is not None and bool(self.eval_history) and self.eval_history[-1][1] >= stop
 
     def _record_train_returns(self, data) -> None:
         done = data["next", "done"].squeeze(-1)
