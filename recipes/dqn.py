@@ -27,6 +27,7 @@ from torchrl.collectors import Collector
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
+from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_env, obs_dim, require_discrete
 from modules.networks import mlp_q_net, nature_cnn
@@ -174,15 +175,21 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy
-    eval_policy = (TensorDictSequential(actor, EGreedyModule(env.action_spec, eps_init=cfg.eval_epsilon,
-                                                             eps_end=cfg.eval_epsilon)) if cfg.eval_epsilon else actor)
+    eval_policy = actor
+    if cfg.eval_epsilon:  # EGreedyModule acts only under ExplorationType.RANDOM; evaluate() runs DETERMINISTIC
+        eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon)
+
+        def eval_policy(td):
+            with set_exploration_type(ExplorationType.RANDOM):
+                return eval_explore(actor(td))
 
     loss_module = make_loss(cfg, actor)
     loss_module.make_value_estimator(gamma=cfg.gamma)
     if atari:  # losing a life ends the episode for learning only; the score counts whole games
         loss_module.set_keys(terminated="life_lost")
-    target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every) \
-        if cfg.target_network else None  # θ⁻ ← θ every C updates
+    # θ⁻ ← θ every C updates (TorchRL's HardUpdate copies every interval + 1 steps)
+    target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every - 1) \
+        if cfg.target_network else None
     optim = make_optimizer(cfg, loss_module.parameters())
 
     with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30) as tr:
@@ -213,7 +220,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
                 if target_sync is not None:
                     target_sync.step()
                 if after_update is not None:
-                    after_update(cfg, buffer, sample, tr.frames / cfg.total_frames)
+                    after_update(cfg, buffer, sample, tr.frames)
                 tr.updates += 1
             tr.log({"train/loss": loss.item(), "train/epsilon": explore.eps.item()})
         return tr.finish()

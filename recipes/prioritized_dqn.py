@@ -11,13 +11,14 @@ The only change from recipes/double_dqn.py is the replay buffer plus its priorit
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictPrioritizedReplayBuffer
 
 from envs.gym_envs import is_atari
 from recipes import double_dqn, dqn
-from recipes.common.config import check_unit, main
+from recipes.common.config import check_int, check_unit, main
 
 
 @dataclass
@@ -25,12 +26,16 @@ class Config(dqn.Config):
     alpha: float = 0.6
     """α: how strongly priorities shape sampling (0 = uniform)"""
     beta_start: float = 0.4
-    """β_0: importance-sampling correction at the start; β rises linearly to 1 at the end of the run"""
+    """β_0: importance-sampling correction at the start; β rises linearly to 1 over --beta-frames"""
+    beta_frames: int | None = None
+    """frames over which β rises from β_0 to 1 (default: --total-frames; give it to --resume a run with more frames)"""
 
     def validate(self) -> None:
         super().validate()
         check_unit(self, "alpha")
         check_unit(self, "beta_start")
+        if self.beta_frames is not None:
+            check_int(self, "beta_frames")
 
 
 def make_buffer(cfg: Config, run_dir):
@@ -46,14 +51,18 @@ def make_buffer(cfg: Config, run_dir):
                                              batch_size=cfg.batch_size, priority_key="td_error")
 
 
-def update_priorities(cfg: Config, buffer, sample, progress: float) -> None:
+def update_priorities(cfg: Config, buffer, sample, frames: int) -> None:
     """p_i ← |δ_i| for the sampled transitions (DQNLoss wrote δ² into "td_error"); anneal β toward 1."""
     sample.set("td_error", sample.get("td_error").sqrt())
     buffer.update_tensordict_priority(sample)
-    buffer.sampler.beta = cfg.beta_start + min(1.0, progress) * (1.0 - cfg.beta_start)
+    buffer.sampler.beta = cfg.beta_start + min(1.0, frames / cfg.beta_frames) * (1.0 - cfg.beta_start)
 
 
 def train(cfg: Config, **components) -> dict:
+    if cfg.preset == "book":
+        cfg = dqn.apply_preset(cfg, double_dqn.book_settings(cfg))
+    if cfg.beta_frames is None:  # resolved here so that config.json and the checkpoint record it
+        cfg = dataclasses.replace(cfg, beta_frames=cfg.total_frames)
     return dqn.train(cfg, recipe="prioritized_dqn", make_loss=double_dqn.make_loss, make_buffer=make_buffer,
                      after_update=update_priorities, book=double_dqn.book_settings, **components)
 

@@ -91,6 +91,7 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
     from envs.gym_envs import vector_env
 
     env.set_seed(seed)
+    forget_last_step(env)
     td = env.reset()
     returns = torch.full((episodes,), float("nan"))
     finished = torch.zeros(episodes, dtype=torch.bool)
@@ -105,6 +106,17 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
             finished |= done
             td = td_next
     return returns.tolist()
+
+
+def forget_last_step(env) -> None:
+    """Makes the next ``env.reset()`` a full reset. TorchRL 0.14.1's VecGymEnvTransform reads a reset without
+    "_reset" as a reset of the envs that were done at the last step and writes the last step's observations back
+    for all envs (stale ones for the envs that were not done, while gymnasium did reset them)."""
+    from torchrl.envs.transforms import VecGymEnvTransform
+
+    for t in env.transform.modules() if hasattr(env, "transform") else ():
+        if isinstance(t, VecGymEnvTransform):
+            t._memo.clear()
 
 
 def write_video(path: Path, frames: list, fps: int) -> Path:
@@ -129,6 +141,7 @@ class Trainer:
             if not (run_dir / "checkpoint.pt").is_file():
                 raise ConfigError("resume", cfg.resume, f"has no checkpoint.pt (is it a {recipe} run directory?)")
             cfg = dataclasses.replace(cfg, run_dir=str(run_dir))
+            self._saved = self._load_for_resume(run_dir / "checkpoint.pt")
         self.run = Run(recipe, cfg, env=cfg.env)
         self.dir = self.run.dir
         self.tracked: dict = {}
@@ -163,17 +176,22 @@ class Trainer:
                             "train_returns": self.train_returns, "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
-    def _restore(self) -> None:
+    def _load_for_resume(self, path: Path) -> dict:
+        """The checkpoint's state, or a ConfigError when it is corrupt or from another recipe, env or options."""
         meta = self._meta()
         try:
-            state = load_checkpoint(self.dir / "checkpoint.pt", expect={"recipe": meta["recipe"], "env": meta["env"]})
-            saved = torch.load(self.dir / "checkpoint.pt", map_location="cpu", weights_only=False)["meta"]["config"]
+            state = load_checkpoint(path, expect={"recipe": meta["recipe"], "env": meta["env"]})
+            saved = torch.load(path, map_location="cpu", weights_only=False)["meta"]["config"]
         except CheckpointError as e:
             raise ConfigError("resume", self.cfg.resume, str(e)) from None
         diff = [f"--{k.replace('_', '-')} {saved.get(k)!r} (this run: {v!r})" for k, v in meta["config"].items()
                 if saved.get(k) != v]
         if diff:
             raise ConfigError("resume", self.cfg.resume, "was run with other options: " + ", ".join(diff))
+        return state
+
+    def _restore(self) -> None:
+        state = self._saved
         for name, obj in self.tracked.items():
             if name in state:
                 obj.load_state_dict(state[name])
@@ -190,6 +208,7 @@ class Trainer:
     def _new_episodes(self, collector) -> None:
         """Training envs start fresh episodes from seeds fixed by (seed, frames): the resume point."""
         collector.set_seed(self.cfg.seed * 1_000_003 + self.frames)
+        forget_last_step(collector.env)
         collector.reset()
 
     # --- the loop ------------------------------------------------------------------------------
@@ -256,7 +275,8 @@ class Trainer:
     def check_finite(self, loss: torch.Tensor, name: str = "loss") -> None:
         """Stops the run when ``loss`` is NaN or inf; checkpoint.pt still holds the last good state."""
         if not torch.isfinite(loss).all():
-            raise NonFiniteLoss(f"{name} is {loss.item()} at frame {self.frames} (update {self.updates}); "
+            value = loss.item() if loss.numel() == 1 else f"non-finite in {int((~torch.isfinite(loss)).sum())} of {loss.numel()} values"
+            raise NonFiniteLoss(f"{name} is {value} at frame {self.frames} (update {self.updates}); "
                                 f"stopping. The last good checkpoint is {self.dir / 'checkpoint.pt'} "
                                 "(if one was written); try a smaller learning rate")
 
