@@ -1,6 +1,6 @@
 """Chapter 6: every-visit Monte Carlo control with a linear action-value function Q(s, a; w) = wᵀx(s, a).
 
-    python -m recipes.linear_mc                          # CartPole-v1, tile coding, CPU settings (about 2 minutes)
+    python -m recipes.linear_mc                          # CartPole-v1, tile coding, CPU settings (about 1 minute)
     python -m recipes.linear_mc --preset book            # the book's CartPole settings: 1 env, α 0.0025, 1M steps
     python -m recipes.linear_mc --env service-dog        # the book's dog MDP, one-hot(s) ⊕ one-hot(a), 10 runs
 
@@ -24,10 +24,14 @@ Features x(s, a):
 The update is sequential over t, as in the book: with tile coding, consecutive states share most tiles, and
 summing an episode's 500 updates computed from one w would move a shared weight up to 500·α·δ at once.
 
-Expected: CartPole, CPU defaults: a greedy evaluation return of several hundred (often 500) after 200k frames.
-Book (1M steps, 5 seeds): final training return 437.4 (395.7–465.2). Service dog: V(s) = max_a Q(s, a) per
-state beside V* (6.2, 8.0, 10, 7.2); with one-hot(s) ⊕ one-hot(a) the values are those of the best additive
-fit, not V*. The book's runs continue one agent across its 10 "runs" and budgets; ours are independent.
+Expected: CartPole, CPU defaults, 200k frames, seeds 0-2: evaluation 440, 500, 466, training return of the last
+10k frames 373, 476, 458; about 1 minute. Book (1M steps, 5 seeds): final training return 437.4 (395.7–465.2).
+Service dog, 10 runs, V(s) = max_a Q(s, a) beside V* = 6.2, 8.0, 10, 7.2: after 10000 episodes 6.04, 7.91, 10.00,
+6.96, a little below V* since ε stays 0.05 (the book's procedure re-run, mean of 3 seeds: 6.01, 7.89, 10.0, 6.97).
+w_s + w_a cannot fit every action's value, but V needs only each state's greedy action, and each state has its
+own w_s. The book's 100-episode row is higher (3.74, 6.56, 9.34, 4.08 against our -0.36, 3.74, 7.89, 0.74)
+because its agent carries on across its 10 "runs" and 3 budgets, so that row averages agents after 100 … 1000
+episodes; our runs are independent. About 13 s.
 """
 
 from __future__ import annotations
@@ -167,11 +171,7 @@ def train_gym(cfg: Config) -> dict:
     w, alpha = q_net.w.data, cfg.lr  # w[tile, action]
     assembler = EpisodeAssembler()
 
-    def last_returns() -> dict:  # the book reports the mean training return of its last iteration
-        last = [r for f, r in tr.train_returns if f > tr.frames - cfg.eval_every]
-        return {"final_train_return": sum(last) / len(last) if last else None}
-
-    with Trainer("linear_mc", cfg, eval_env=eval_env, eval_policy=actor, extra_summary=last_returns) as tr:
+    with Trainer("linear_mc", cfg, eval_env=eval_env, eval_policy=actor) as tr:
         tr.track(q=q_net, explore=explore)
         collector = Collector(env, policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                               auto_register_policy_transforms=False)

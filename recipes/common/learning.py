@@ -294,9 +294,12 @@ class Trainer:
         self.save()
         self.plot()
         evals = [r for _, r in self.eval_history]
+        # the book reports the mean training-episode return of its last iteration (here: the last eval_every frames)
+        last = [r for f, r in self.train_returns if f > self.frames - self.cfg.eval_every]
         summary = self.run.finish(
             frames=self.frames, updates=self.updates, sps=round(self.sps, 1),
             final_eval_return=evals[-1] if evals else None, best_eval_return=max(evals) if evals else None,
+            final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
             **(self.extra_summary() if self.extra_summary else {}), **results)
         self.run.print(f"final eval return {summary['final_eval_return']:.1f}, best {summary['best_eval_return']:.1f}, "

@@ -1,0 +1,199 @@
+"""Chapter 6 (linear Q-learning, linear MC control) and 7.3 (neural policy evaluation) through train(Config(...)).
+
+Smoke runs use tiny budgets; the learning checks (some marked slow) use the recipes' own settings, with
+tolerances from measured seeds (numbers in the comments).
+"""
+
+import importlib
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from recipes import linear_mc, linear_q, nn_policy_evaluation
+
+V_STAR = {"room1": 6.2, "room2": 8.0, "room3": 10.0, "outside": 7.2}
+V_RANDOM = {"room1": -2.662, "room2": -1.847, "room3": 3.169, "outside": -3.329}
+
+
+def max_error(values: dict, want: dict) -> float:
+    return max(abs(values[k] - v) for k, v in want.items())
+
+
+def run_files(run_dir: str) -> set[str]:
+    return {p.name for p in Path(run_dir).iterdir()}
+
+
+# --- linear Q-learning ----------------------------------------------------------------------------
+TINY_Q = dict(total_frames=640, eval_every=320, eval_episodes=2, checkpoint_every=320)
+
+
+def test_linear_q_smoke(quiet):
+    s = linear_q.train(linear_q.Config(**TINY_Q, **quiet))
+    assert s["recipe"] == "linear_q" and s["frames"] >= 640 and len(s["eval_history"]) == 2
+    assert s["updates"] == s["frames"] // 32  # one SGD step per batch of 32 transitions, from the first batch
+    assert {"summary.json", "config.json", "checkpoint.pt", "learning_curve.png"} <= run_files(quiet["run_dir"])
+    config = json.loads((Path(quiet["run_dir"]) / "config.json").read_text())
+    assert config["replay"] is False and config["target_network"] is False and config["num_tilings"] == 8
+
+
+def test_linear_q_sgd_step_is_the_books_update():
+    """lr = α·B/2 on DQNLoss's mean δ²: one step adds α Σ_b δ_b to the active weights of each (s_b, a_b)."""
+    cfg = linear_q.Config(lr=0.01, frames_per_batch=4, num_envs=4)
+    optim = linear_q.make_optimizer(cfg, [torch.nn.Parameter(torch.zeros(1))])
+    assert optim.param_groups[0]["lr"] == pytest.approx(0.01 * 4 / 2)
+    assert isinstance(optim, torch.optim.SGD)
+    assert linear_q.make_optimizer(linear_q.Config(replay=True, batch_size=64), [torch.nn.Parameter(torch.zeros(1))]
+                                   ).param_groups[0]["lr"] == pytest.approx(0.01 * 64 / 2)
+
+
+def test_linear_q_book_preset_smoke(quiet):
+    s = linear_q.train(linear_q.Config(preset="book", total_frames=100, eval_every=50, eval_episodes=2, **quiet))
+    config = json.loads((Path(quiet["run_dir"]) / "config.json").read_text())
+    assert config["num_envs"] == 1 and config["frames_per_batch"] == 1 and config["lr"] == 0.0025
+    assert config["epsilon_decay_frames"] == 100_000 and s["updates"] == 100  # an update after every step
+
+
+def test_linear_q_on_a_bounded_env(quiet):
+    s = linear_q.train(linear_q.Config(env="MountainCar-v0", **TINY_Q, **quiet))
+    assert s["final_eval_return"] == -200.0  # far too short to reach the flag; the point is that it runs
+
+
+# --- linear MC control ------------------------------------------------------------------------------
+def test_linear_mc_cartpole_smoke(quiet):
+    s = linear_mc.train(linear_mc.Config(total_frames=1280, eval_every=640, eval_episodes=2, **quiet))
+    assert s["recipe"] == "linear_mc" and s["frames"] >= 1280 and len(s["eval_history"]) == 2
+    assert s["updates"] > 0 and s["final_train_return"] > 0  # some episodes ended and were learned from
+    assert {"summary.json", "checkpoint.pt", "learning_curve.png"} <= run_files(quiet["run_dir"])
+
+
+def test_linear_mc_resume_continues_exactly(tmp_path):
+    """A run stopped at a checkpoint and resumed ends with the same weights as one run straight through."""
+    kw = dict(eval_every=640, eval_episodes=2, checkpoint_every=640, logger="none", quiet=True)
+    whole = linear_mc.train(linear_mc.Config(total_frames=1920, run_dir=str(tmp_path / "a"), **kw))
+    linear_mc.train(linear_mc.Config(total_frames=640, run_dir=str(tmp_path / "b"), **kw))
+    resumed = linear_mc.train(linear_mc.Config(total_frames=1920, resume=str(tmp_path / "b"), **kw))
+    assert resumed["eval_history"] == whole["eval_history"] and resumed["updates"] == whole["updates"]
+    w = [torch.load(tmp_path / d / "checkpoint.pt", weights_only=False)["state"]["q"]["w"] for d in "ab"]
+    assert torch.equal(w[0], w[1])
+
+
+def test_linear_mc_episode_assembler_joins_batches_and_drops_cut_episodes():
+    from tensordict import TensorDict
+
+    def batch(done, traj):  # one env, 3 steps; the observation is the step number
+        t = torch.tensor(done).shape[0]
+        return TensorDict({"observation": torch.arange(t).float().view(1, t, 1).expand(1, t, 4),
+                           "action": torch.zeros(1, t, 2), "next": {"reward": torch.ones(1, t, 1),
+                                                                     "done": torch.tensor(done).view(1, t, 1)},
+                           "collector": {"traj_ids": torch.tensor(traj).view(1, t)}}, [1, t])
+
+    asm = linear_mc.EpisodeAssembler()
+    assert asm.finished(batch([False, False, False], [0, 0, 0])) == []
+    (ep,) = asm.finished(batch([False, True, False], [0, 0, 1]))  # episode 0 spans two batches: 5 steps
+    assert ep[0].shape == (5, 4) and ep[2].sum() == 5
+    assert asm.finished(batch([False, False, True], [2, 2, 2]))[0][0].shape == (3, 4)  # traj 1 was cut: dropped
+
+
+def test_linear_mc_service_dog_smoke(quiet):
+    s = linear_mc.train(linear_mc.Config(env="service-dog", num_episodes=(10, 50), num_runs=3, **quiet))
+    assert set(s["per_budget"]) == {"10", "50"} and set(s["values"]) >= set(V_STAR)
+    config = json.loads((Path(quiet["run_dir"]) / "config.json").read_text())
+    assert config["gamma"] == 0.9 and config["lr"] == 0.01 and config["epsilon_decay_frames"] == 5000  # book dog
+
+
+@pytest.mark.slow
+def test_linear_mc_service_dog_reaches_v_star(quiet):
+    # Measured V at 10000 episodes (mean of 10 runs), book features one-hot(s) ⊕ one-hot(a), seeds 0/1/2:
+    #   room1 6.04/6.00/5.99, room2 7.91/7.87/7.89, room3 10.00 ×3, outside 6.96/6.89/6.96
+    #   (largest gap to V*: 0.31, outside; ε stays 0.05, so the values are those of the ε-greedy policy).
+    # The book's procedure re-run (its agent carries on across runs; 3 seeds): 6.01, 7.89, 10.0, 6.97. About 13 s.
+    s = linear_mc.train(linear_mc.Config(env="service-dog", **quiet))
+    assert max_error(s["values"], V_STAR) < 0.5
+    assert s["policy"] == {"room1": "go_to_room2", "room2": "go_to_room3", "room3": "search", "outside": "go_inside"}
+    assert s["per_budget"]["100"]["values"]["room1"] < 3.0  # after 100 episodes it is still far off
+
+
+# --- neural policy evaluation -----------------------------------------------------------------------
+def test_nn_policy_evaluation_smoke(quiet):
+    s = nn_policy_evaluation.train(nn_policy_evaluation.Config(num_episodes=200, num_updates=50, **quiet))
+    assert set(s["values"]) == set(V_RANDOM) and s["episodes"] == 200 and s["pairs"] > 1000
+    assert (Path(quiet["run_dir"]) / "loss.png").is_file()
+
+
+def test_nn_policy_evaluation_gymnasium_smoke(quiet):
+    s = nn_policy_evaluation.train(nn_policy_evaluation.Config(env="CartPole-v1", num_episodes=50,
+                                                               max_episode_steps=200, num_updates=200, **quiet))
+    assert s["heldout_pairs"] > 0 and s["heldout_mse"] > 0 and s["heldout_var"] > 0
+    assert s["heldout_r2"] == pytest.approx(1 - s["heldout_mse"] / s["heldout_var"])
+
+
+@pytest.mark.slow
+def test_nn_policy_evaluation_matches_exact_v_pi(quiet):
+    # Measured max_s |V(s; θ) − V_π(s)| with the defaults (10000 episodes, 3000 updates), seeds 0-4:
+    #   0.060, 0.143, 0.123, 0.041, 0.148. About 7 s.
+    s = nn_policy_evaluation.train(nn_policy_evaluation.Config(**quiet))
+    assert max_error(s["values"], V_RANDOM) < 0.3
+    assert max_error(s["exact"], V_RANDOM) < 1e-3
+
+
+# --- learning: linear Q-learning on CartPole ------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_linear_q_learns_cartpole(seed, tmp_path):
+    # Measured greedy evaluation return (10 episodes) at 50k frames, CPU defaults, seeds 0-4:
+    #   399, 497, 500, 490, 498 (100k frames, the default: 500, 500, 490, 500, 434). About 15 s each.
+    s = linear_q.train(linear_q.Config(seed=seed, total_frames=50_000, run_dir=str(tmp_path / "run"),
+                                       logger="none", quiet=True))
+    assert s["final_eval_return"] > 200
+
+
+# --- the command line ----------------------------------------------------------------------------
+RECIPES = ["linear_q", "linear_mc", "nn_policy_evaluation"]
+
+
+def run_main(recipe, argv, monkeypatch, capsys):
+    mod = importlib.import_module(f"recipes.{recipe}")
+    monkeypatch.setattr(sys, "argv", [recipe, *argv])
+    code = 0
+    try:
+        mod.main(mod.Config, mod.train, description=mod.__doc__)
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.mark.parametrize("recipe", RECIPES)
+def test_help(recipe, monkeypatch, capsys):
+    code, out, _ = run_main(recipe, ["--help"], monkeypatch, capsys)
+    assert code == 0 and "--env" in out and "--gamma" in out and "γ" in out
+
+
+BAD = [
+    ("linear_q", ["--lr", "0"], "--lr"),
+    ("linear_q", ["--max-grad-norm", "10"], "--max-grad-norm"),
+    ("linear_q", ["--num-tiles", "0"], "--num-tiles"),
+    ("linear_q", ["--env", "Acrobot-v1"], "--num-tiles"),  # 8 · 17⁶ tiles: too many for a dense index
+    ("linear_q", ["--env", "Pendulum-v1"], "--env"),  # continuous actions
+    ("linear_q", ["--env", "NoSuchEnv-v0"], "--env"),
+    ("linear_mc", ["--gamma", "1.5"], "--gamma"),
+    ("linear_mc", ["--epsilon-end", "-0.1"], "--epsilon-end"),
+    ("linear_mc", ["--frames-per-batch", "60"], "--frames-per-batch"),  # not a multiple of 8 envs
+    ("linear_mc", ["--env", "service-dog", "--num-episodes", "0"], "--num-episodes"),
+    ("linear_mc", ["--env", "service-dog-mrp"], "--env"),  # an MRP has no actions
+    ("linear_mc", ["--features", "state-action"], "--features"),  # only for finite MDPs
+    ("nn_policy_evaluation", ["--holdout", "1"], "--holdout"),
+    ("nn_policy_evaluation", ["--num-episodes", "0"], "--num-episodes"),
+    ("nn_policy_evaluation", ["--env", "NoSuchEnv-v0"], "--env"),
+]
+
+
+@pytest.mark.parametrize("recipe, argv, option", BAD, ids=[f"{r}{' '.join(a)}" for r, a, _ in BAD])
+def test_bad_input_is_one_line_exit_2(recipe, argv, option, monkeypatch, capsys, tmp_path):
+    code, _, err = run_main(recipe, [*argv, "--run-dir", str(tmp_path / "r"), "--logger", "none"], monkeypatch, capsys)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], err
+    assert not (tmp_path / "r").exists()
