@@ -6,7 +6,7 @@ The CPU defaults of recipes/dqn.py, seed 0, stopping at the first evaluation (10
     double_dqn       48k, 44k, 36k, 56k
     dueling_dqn      28k, 48k, 36k, 44k
     prioritized_dqn  28k, 52k, 24k, 28k
-The budget of 150k frames leaves a margin of of 2.7× over the slowest seed (56k); a run that stops early
+The budget of 150k frames leaves a margin of 2.7× over the slowest seed (56k); a run that stops early
 takes about a minute on one core.
 """
 
