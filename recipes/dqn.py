@@ -24,7 +24,7 @@ from typing import Literal
 import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, PrioritizedSampler, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 from torchrl.envs.utils import ExplorationType, set_exploration_type
@@ -148,7 +148,23 @@ def make_buffer(cfg: Config, run_dir):
                                 scratch_dir=run_dir / "replay" if cfg.buffer_storage == "memmap" else None)
     storage = (LazyMemmapStorage(cfg.buffer_size, scratch_dir=run_dir / "replay", existsok=True)
                if cfg.buffer_storage == "memmap" else LazyTensorStorage(cfg.buffer_size))
-    return TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
+    return TensorDictReplayBuffer(storage=storage)  # minibatch sizes are given at sampling (see minibatches)
+
+
+def minibatches(buffer, batch_size: int, k: int):
+    """k minibatches from D for k consecutive updates. Uniform replay draws them in one call (D does not change
+    between the updates; one call costs what one minibatch costs); prioritized replay draws each one after the
+    previous update has changed the priorities."""
+    if isinstance(buffer.sampler, PrioritizedSampler):
+        return (buffer.sample(batch_size) for _ in range(k))
+    return buffer.sample(batch_size * k).split(batch_size)
+
+
+def decay_epsilon(explore: EGreedyModule, frames: int) -> None:
+    """ε ← max(ε_end, ε − frames·(ε_start − ε_end)/decay): EGreedyModule.step(frames) does this in a Python loop
+    over the frames (~3 ms per batch)."""
+    slope = (explore.eps_init - explore.eps_end) / explore.annealing_num_steps
+    explore.eps.copy_(torch.maximum(explore.eps_end, explore.eps - frames * slope))
 
 
 def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
@@ -206,10 +222,11 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
             ready = len(buffer) >= cfg.learning_starts if buffer is not None else tr.frames >= cfg.learning_starts
             if not ready:
                 continue
-            explore.step(data.numel())  # ε decays once learning has started
-            for _ in range(updates_per_batch):
+            decay_epsilon(explore, data.numel())  # ε decays once learning has started
+            batches = minibatches(buffer, cfg.batch_size, updates_per_batch) if buffer is not None else [
+                data.reshape(-1)]  # no replay: learn from the latest transitions
+            for sample in batches:
                 # ---- the update: θ ← θ − lr ∇θ (y − Q(s, a; θ))² on a minibatch ----------------------
-                sample = buffer.sample() if buffer is not None else data.reshape(-1)
                 loss = loss_module(sample)["loss"]
                 tr.check_finite(loss)
                 optim.zero_grad()
