@@ -485,12 +485,15 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     while len(buffer) < max(cfg.learning_starts, 2 * cfg.batch_size):
         buffer.extend(flat)
     res["replay_extend_batch"] = time_per_call(lambda: buffer.extend(flat), n(20), repeats)
-    res["replay_sample"] = time_per_call(buffer.sample, n(300), repeats)
-    sample = buffer.sample()
+    res["replay_sample"] = time_per_call(lambda: buffer.sample(cfg.batch_size), n(300), repeats)
+    res["replay_sample_phase"] = time_per_call(
+        lambda: list(dqn.minibatches(buffer, cfg.batch_size, cfg.frames_per_batch // cfg.update_every)), n(20), repeats
+    ) / (cfg.frames_per_batch // cfg.update_every)  # one draw per update phase, as dqn.train does
+    sample = buffer.sample(cfg.batch_size)
     res["loss_forward"] = time_per_call(lambda: loss_module(sample), n(200), repeats)
 
     def update():
-        s = buffer.sample()
+        s = buffer.sample(cfg.batch_size)
         loss = loss_module(s)["loss"]
         optim.zero_grad()
         loss.backward()
@@ -499,13 +502,13 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
         optim.step()
         target_sync.step()
 
-    res["epsilon_step_batch"] = time_per_call(lambda: explore.step(cfg.frames_per_batch), n(5), repeats)
+    res["epsilon_step_batch"] = time_per_call(lambda: dqn.decay_epsilon(explore, cfg.frames_per_batch), n(50), repeats)
 
     # ---- the same pieces with one thing swapped (what a change would save) ----
     unfused = torch.optim.Adam(loss_module.parameters(), lr=cfg.lr)  # PyTorch's default on CPU (for-loop Adam)
 
     def update_unfused():
-        s = buffer.sample()
+        s = buffer.sample(cfg.batch_size)
         loss = loss_module(s)["loss"]
         unfused.zero_grad()
         loss.backward()
@@ -517,7 +520,7 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     target_q = copy.deepcopy(q_net).requires_grad_(False)  # θ⁻ as a plain module, copied every C updates
 
     def tensor_update(opt):
-        s = buffer.sample()
+        s = buffer.sample(cfg.batch_size)
         nxt = s["next"]
         with torch.no_grad():
             y = nxt["reward"].squeeze(-1) + cfg.gamma * (~nxt["terminated"].squeeze(-1)).float() * \
