@@ -1,5 +1,6 @@
 """Shared test setup: one torch thread (more are slower here), wandb offline, outputs under tmp_path."""
 
+import importlib
 import os
 import sys
 from pathlib import Path
@@ -19,3 +20,16 @@ PYTHON = sys.executable
 def quiet(tmp_path):
     """Keyword arguments that keep a recipe's train() silent and inside tmp_path."""
     return {"run_dir": str(tmp_path / "run"), "logger": "none", "quiet": True}
+
+
+def run_main(recipe, argv, monkeypatch, capsys):
+    """Runs ``python -m recipes.<recipe> argv`` in-process; returns (exit code, stdout, stderr)."""
+    mod = importlib.import_module(f"recipes.{recipe}")
+    monkeypatch.setattr(sys, "argv", [recipe, *argv])
+    code = 0
+    try:
+        mod.main(mod.Config, mod.train, description=mod.__doc__)
+    except SystemExit as e:
+        code = e.code
+    out = capsys.readouterr()
+    return code, out.out, out.err

@@ -1,29 +1,15 @@
 """The command line as a user meets it: --help, bad input (one line, exit 2, no traceback), outputs."""
 
-import importlib
 import json
 import subprocess
-import sys
 
 import pytest
 
-from tests.conftest import PYTHON, ROOT
+from tests.conftest import PYTHON, ROOT, run_main
 
 RECIPES = ["mrp_values", "policy_evaluation", "policy_iteration", "value_iteration", "mc_policy_evaluation",
            "mc_control", "td0_policy_evaluation", "sarsa", "q_learning", "double_q_learning", "n_step_sarsa"]
 
-
-def run_main(recipe, argv, monkeypatch, capsys):
-    """Runs ``python -m recipes.<recipe> argv`` in-process; returns (exit code, stdout, stderr)."""
-    mod = importlib.import_module(f"recipes.{recipe}")
-    monkeypatch.setattr(sys, "argv", [recipe, *argv])
-    code = 0
-    try:
-        mod.main(mod.Config, mod.train, description=mod.__doc__)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.mark.parametrize("recipe", RECIPES)

@@ -1,14 +1,13 @@
 """Chapters 7-8 end to end on tiny budgets: every DQN variant runs and writes its outputs; Atari, memmap replay,
 video, the command line (errors, --help, --preset book)."""
 
-import importlib
 import json
-import sys
 
 import pytest
 import torch
 
 from recipes import double_dqn, dqn, dueling_dqn, prioritized_dqn
+from tests.conftest import run_main
 
 # 24 batches of 64 frames; D is ready after 4 batches (256 transitions), then 64 / 4 = 16 updates per batch
 SMOKE = dict(total_frames=1536, learning_starts=256, eval_every=768, eval_episodes=2, frames_per_batch=64,
@@ -26,18 +25,6 @@ VARIANTS = {
     "prioritized_dqn": (prioritized_dqn, {}, REPLAY_UPDATES),
 }
 
-
-def run_main(recipe, argv, monkeypatch, capsys):
-    """``python -m recipes.<recipe> argv`` in-process; returns (exit code, stdout, stderr)."""
-    mod = importlib.import_module(f"recipes.{recipe}")
-    monkeypatch.setattr(sys, "argv", [recipe, *argv])
-    code = 0
-    try:
-        mod.main(mod.Config, mod.train, description=mod.__doc__)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def check_outputs(run_dir, summary, *, recipe, env, frames, evals):

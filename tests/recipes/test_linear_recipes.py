@@ -4,15 +4,14 @@ Smoke runs use tiny budgets; the learning checks (some marked slow) use the reci
 tolerances from measured seeds (numbers in the comments).
 """
 
-import importlib
 import json
-import sys
 from pathlib import Path
 
 import pytest
 import torch
 
 from recipes import linear_mc, linear_q, nn_policy_evaluation
+from tests.conftest import run_main
 
 V_STAR = {"room1": 6.2, "room2": 8.0, "room3": 10.0, "outside": 7.2}
 V_RANDOM = {"room1": -2.662, "room2": -1.847, "room3": 3.169, "outside": -3.329}
@@ -153,17 +152,6 @@ def test_linear_q_learns_cartpole(seed, tmp_path):
 # --- the command line ----------------------------------------------------------------------------
 RECIPES = ["linear_q", "linear_mc", "nn_policy_evaluation"]
 
-
-def run_main(recipe, argv, monkeypatch, capsys):
-    mod = importlib.import_module(f"recipes.{recipe}")
-    monkeypatch.setattr(sys, "argv", [recipe, *argv])
-    code = 0
-    try:
-        mod.main(mod.Config, mod.train, description=mod.__doc__)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 @pytest.mark.parametrize("recipe", RECIPES)

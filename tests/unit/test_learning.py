@@ -1,10 +1,8 @@
 """recipes/common/learning.py: evaluation, the NaN guard, presets, and resume refusing checkpoints it cannot use."""
 
-import importlib
 import json
 import random
 import shutil
-import sys
 
 import numpy as np
 import pytest
@@ -17,22 +15,11 @@ from modules.networks import mlp_q_net
 from recipes import double_dqn, dqn
 from recipes.common.errors import ConfigError, TrainingError
 from recipes.common.learning import NonFiniteLoss, Trainer, apply_preset, evaluate
+from tests.conftest import run_main
 
 TINY = dict(total_frames=256, learning_starts=128, frames_per_batch=64, num_envs=4, eval_every=256, eval_episodes=1,
             checkpoint_every=128, hidden=(16,))
 
-
-def run_main(recipe, argv, monkeypatch, capsys):
-    """``python -m recipes.<recipe> argv`` in-process; returns (exit code, stdout, stderr)."""
-    mod = importlib.import_module(f"recipes.{recipe}")
-    monkeypatch.setattr(sys, "argv", [recipe, *argv])
-    code = 0
-    try:
-        mod.main(mod.Config, mod.train, description=mod.__doc__)
-    except SystemExit as e:
-        code = e.code
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def one_line_error(err: str) -> str:
