@@ -131,10 +131,11 @@ class Trainer:
     """Run directory, logger, evaluation schedule, checkpoints/resume and the summary of a learning recipe."""
 
     def __init__(self, recipe: str, cfg: LearningConfig, *, eval_env, eval_policy, env_seed_fn=None,
-                 video_fps: int = 30, extra_summary=None):
+                 video_fps: int = 30, extra_summary=None, before_eval=None):
         cfg.validate()
         self.recipe, self.cfg = recipe, cfg
         self.eval_env, self.eval_policy, self.video_fps = eval_env, eval_policy, video_fps
+        self.before_eval = before_eval  # e.g. give the eval env the training observation statistics
         self.extra_summary = extra_summary
         if cfg.resume:
             run_dir = Path(cfg.resume)
@@ -152,6 +153,7 @@ class Trainer:
         self.wall_before = 0.0  # wall time spent before a resume
         self._next_eval = cfg.eval_every
         self._next_ckpt = cfg.checkpoint_every
+        self._last_log: int | None = None
         self._t0 = time.perf_counter()
 
     def __enter__(self) -> "Trainer":
@@ -210,10 +212,14 @@ class Trainer:
         collector.set_seed(self.cfg.seed * 1_000_003 + self.frames)
         forget_last_step(collector.env)
         collector.reset()
+        if self._on_new_episodes is not None:
+            self._on_new_episodes()
 
     # --- the loop ------------------------------------------------------------------------------
-    def batches(self, collector):
-        """Yields the collector's batches until ``total_frames``; between batches evaluates, logs, checkpoints."""
+    def batches(self, collector, on_new_episodes=None):
+        """Yields the collector's batches until ``total_frames``; between batches evaluates, logs, checkpoints.
+        ``on_new_episodes()`` runs whenever the envs restart their episodes (at the start and after checkpoints)."""
+        self._on_new_episodes = on_new_episodes
         if self.cfg.resume:
             self._restore()
         if self.frames >= self.cfg.total_frames or self.solved:
@@ -256,6 +262,8 @@ class Trainer:
 
     def _evaluate(self) -> None:
         video = [] if self.cfg.save_video else None
+        if self.before_eval is not None:
+            self.before_eval()
         k = len(self.eval_history)
         returns = evaluate(self.eval_policy, self.eval_env, self.cfg.eval_episodes,
                            seed=self.cfg.seed * 1_000_003 + 7_919 * (k + 1), video=video)
@@ -270,7 +278,10 @@ class Trainer:
         self.run.log(metrics, step=self.frames)
 
     def log(self, metrics: dict) -> None:
-        self.run.log(metrics, step=self.frames)
+        """Training metrics, at most once per 1000 frames (the book's presets collect 2-4 frames per batch)."""
+        if self._last_log is None or self.frames - self._last_log >= 1000:
+            self.run.log(metrics, step=self.frames)
+            self._last_log = self.frames
 
     def check_finite(self, loss: torch.Tensor, name: str = "loss") -> None:
         """Stops the run when ``loss`` is NaN or inf; checkpoint.pt still holds the last good state."""
