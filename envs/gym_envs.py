@@ -13,15 +13,19 @@ learning from clipped rewards.
 
 from __future__ import annotations
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import torch
-from torchrl.envs import (CatFrames, Compose, DoubleToFloat, GymWrapper, RenameTransform, RewardClipping, RewardSum,
-                          TransformedEnv, UnsqueezeTransform)
+from torchrl.envs import (CatFrames, ClipTransform, Compose, DoubleToFloat, GymWrapper, ObservationNorm, RenameTransform,
+                          RewardClipping, RewardSum, TransformedEnv, UnsqueezeTransform, VecNormV2)
 from torchrl.envs.libs.gym import default_info_dict_reader
 from torchrl.data import Unbounded
 
 from recipes.common.errors import ConfigError
+
+warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
 ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
@@ -83,11 +87,15 @@ def require_discrete(env_id: str, recipe: str) -> int:
 
 
 def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, sticky_actions: float = 0.0,
-             render: bool = False) -> TransformedEnv:
+             render: bool = False, obs_norm: bool = False) -> TransformedEnv:
     """A batch of ``num_envs`` envs with ``episode_reward``; Atari gets the book's pipeline.
 
     Atari, ``train=True``: rewards clipped to ±1 for learning, ``life_lost`` as the learning terminal.
     ``train=False`` (evaluation): raw rewards, whole games. ``render`` keeps rgb frames for video.
+    ``obs_norm`` (book ch 10): observations normalised by running statistics, then clipped to ±10; the training
+    env updates the statistics, an evaluation env (``train=False``) uses the training env's, frozen
+    (``sync_obs_norm``). Continuous actions are clipped to the action space on their way into the env only, so
+    the policy's log-probabilities stay those of the actions it sampled.
     """
     atari = is_atari(env_id)
     make_one = (lambda: _atari(env_id, sticky_actions, render)) if atari else (
@@ -106,12 +114,36 @@ def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, stick
         ]
         if train:
             transforms.append(RewardClipping(-1.0, 1.0))
-    elif base.observation_spec["observation"].dtype == torch.float64:
-        transforms.append(DoubleToFloat())  # MuJoCo observations are float64
+    else:
+        if base.observation_spec["observation"].dtype == torch.float64:
+            transforms.append(DoubleToFloat())  # MuJoCo observations are float64
+        if obs_norm:
+            # the eval env starts as the identity; sync_obs_norm copies the training statistics in before evaluating
+            transforms.append(VecNormV2(in_keys=["observation"], decay=1.0, reduce_batch_dims=True) if train else ObservationNorm(
+                loc=torch.zeros(()), scale=torch.ones(()), in_keys=["observation"], standard_normal=True))
+            transforms.append(ClipTransform(in_keys=["observation"], low=-10.0, high=10.0))
+    space = base.action_spec.space
+    if hasattr(space, "low"):  # Box actions: clip what the env receives, keep what the policy sampled
+        transforms.append(ClipTransform(in_keys_inv=["action"], low=space.low[0].clone(), high=space.high[0].clone()))
     env = base.append_transform(Compose(*transforms)) if isinstance(base, TransformedEnv) else TransformedEnv(
         base, Compose(*transforms))  # a vector GymWrapper already comes as a TransformedEnv
     env.set_seed(seed)
     return env
+
+
+def find_transform(env, cls):
+    """The first transform of type ``cls`` in a ``make_env`` env, or None."""
+    return next((t for t in env.transform.modules() if isinstance(t, cls)), None)
+
+
+@torch.no_grad()
+def sync_obs_norm(train_env, eval_env) -> None:
+    """Gives ``eval_env`` the training env's current observation statistics, frozen (no-op without obs_norm)."""
+    live, frozen = find_transform(train_env, VecNormV2), find_transform(eval_env, ObservationNorm)
+    if live is None or frozen is None:
+        return
+    norm = live.to_observation_norm()
+    frozen.loc, frozen.scale = norm.loc.clone(), norm.scale.clone()
 
 
 def vector_env(env) -> gym.vector.SyncVectorEnv:
