@@ -13,18 +13,21 @@ learning from clipped rewards.
 
 from __future__ import annotations
 
+import os
 import warnings
 
 import gymnasium as gym
 import numpy as np
 import torch
 from torchrl.envs import (CatFrames, ClipTransform, Compose, DoubleToFloat, GymWrapper, ObservationNorm, RenameTransform,
-                          RewardClipping, RewardSum, TransformedEnv, UnsqueezeTransform, VecNormV2)
+                          RewardClipping, RewardSum, Transform, TransformedEnv, UnsqueezeTransform, VecNormV2)
 from torchrl.envs.libs.gym import default_info_dict_reader
 from torchrl.data import Unbounded
 
 from recipes.common.errors import ConfigError
 
+if not os.environ.get("DISPLAY"):
+    os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
 warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
@@ -62,6 +65,19 @@ def _atari(env_id: str, sticky: float, render: bool) -> gym.Env:
     env = gym.wrappers.AtariPreprocessing(env, noop_max=30, frame_skip=ATARI_FRAME_SKIP, screen_size=84,
                                           terminal_on_life_loss=False, grayscale_obs=True)
     return LifeLoss(env)
+
+
+class ClipAction(Transform):
+    """Clips the action to [low, high] per dimension on its way into the env (TorchRL's ClipTransform takes
+    scalar bounds only); the tensordict keeps the sampled action, so log π(a|s) stays that of the sample."""
+
+    def __init__(self, low: torch.Tensor, high: torch.Tensor):
+        super().__init__(in_keys_inv=["action"], out_keys_inv=["action"])
+        self.register_buffer("low", low)
+        self.register_buffer("high", high)
+
+    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
+        return torch.maximum(torch.minimum(action, self.high), self.low)
 
 
 def check_env_id(env_id: str) -> gym.Env:
@@ -124,7 +140,7 @@ def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, stick
             transforms.append(ClipTransform(in_keys=["observation"], low=-10.0, high=10.0))
     space = base.action_spec.space
     if hasattr(space, "low"):  # Box actions: clip what the env receives, keep what the policy sampled
-        transforms.append(ClipTransform(in_keys_inv=["action"], low=space.low[0].clone(), high=space.high[0].clone()))
+        transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
     env = base.append_transform(Compose(*transforms)) if isinstance(base, TransformedEnv) else TransformedEnv(
         base, Compose(*transforms))  # a vector GymWrapper already comes as a TransformedEnv
     env.set_seed(seed)

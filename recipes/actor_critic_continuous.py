@@ -32,7 +32,7 @@ class Config(ActorCriticConfig):
     gae_lambda: float = 0.95
     num_envs: int = 8
     rollout_len: int = 32
-    lr: float = 1e-3
+    lr: float = 3e-4
     value_lr: float = 1e-3
     entropy_coef: float = 0.0
     total_frames: int = 200_000

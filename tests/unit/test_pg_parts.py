@@ -1,0 +1,189 @@
+"""Unit tests of the Part III pieces: GAE with terminated vs truncated steps, Monte Carlo returns and γ^t, the
+REINFORCE loss on a hand-computed episode, the entropy bonus's sign, PPO's clipping, the clip-ε schedule,
+whole-episode batches and frozen observation statistics for evaluation."""
+
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from envs.gym_envs import find_transform, make_env, sync_obs_norm
+from modules.pg_losses import EpisodeBatcher, PolicyGradientLoss, gamma_t, mc_returns
+from modules.policies import make_actor_critic
+from recipes import actor_critic, ppo, reinforce
+
+GAMMA, LAM = 0.9, 0.8
+
+
+@pytest.fixture(scope="module")
+def cartpole():
+    return make_env("CartPole-v1", num_envs=1, seed=0)
+
+
+def episode_td(obs, next_obs, actions, rewards, terminated, truncated):
+    """A [T] batch of CartPole transitions with one-hot actions."""
+    T = len(rewards)
+    done = [a or b for a, b in zip(terminated, truncated)]
+    col = lambda x, dt=torch.bool: torch.tensor(x, dtype=dt).reshape(T, 1)  # noqa: E731
+    return TensorDict({
+        "observation": obs, "action": torch.nn.functional.one_hot(torch.tensor(actions), 2),
+        "next": {"observation": next_obs, "reward": col(rewards, torch.float32), "done": col(done),
+                 "terminated": col(terminated), "truncated": col(truncated)},
+    }, batch_size=[T])
+
+
+def test_gae_matches_a_plain_loop_with_terminated_and_truncated_steps(cartpole):
+    torch.manual_seed(0)
+    T = 7
+    obs, next_obs = torch.randn(T, 4), torch.randn(T, 4)
+    terminated = [False, False, True, False, False, False, False]  # step 2 ends an episode: no bootstrap
+    truncated = [False, False, False, False, True, False, False]   # step 4 is cut by a time limit: bootstrap
+    td = episode_td(obs, next_obs, [0, 1, 0, 1, 1, 0, 1], [1.0, 0.5, -1.0, 2.0, 1.0, 0.0, 3.0], terminated, truncated)
+    actor, critic = make_actor_critic(cartpole)
+    cfg = actor_critic.Config(gamma=GAMMA, gae_lambda=LAM)
+    loss = actor_critic.make_loss(cfg, actor, critic)
+    with torch.no_grad():
+        out = td.unsqueeze(0).clone()  # [1, T]: one env, time last, as the collector gives it
+        actor_critic.estimate(cfg, out, loss)
+        v = critic(TensorDict(observation=obs, batch_size=[T]))["state_value"].squeeze(-1)
+        v_next = critic(TensorDict(observation=next_obs, batch_size=[T]))["state_value"].squeeze(-1)
+    r = td["next", "reward"].squeeze(-1)
+    expected, a = torch.zeros(T), 0.0
+    for t in reversed(range(T)):
+        delta = r[t] + GAMMA * (1 - terminated[t]) * v_next[t] - v[t]  # δ_t: bootstraps unless terminated
+        a = delta + GAMMA * LAM * (1 - (terminated[t] or truncated[t])) * a  # an episode end cuts the sum
+        expected[t] = a
+    torch.testing.assert_close(out["advantage"].reshape(T), expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(out["value_target"].reshape(T), expected + v, rtol=1e-5, atol=1e-5)
+
+
+def test_mc_returns_and_gamma_t_restart_at_episode_ends():
+    r = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0]).reshape(5, 1)
+    done = torch.tensor([False, False, True, False, True]).reshape(5, 1)
+    g = mc_returns(r, done, 0.5).reshape(-1)
+    torch.testing.assert_close(g, torch.tensor([1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3.0, 4 + 0.5 * 5, 5.0]))
+    torch.testing.assert_close(gamma_t(done, 0.5).reshape(-1), torch.tensor([1.0, 0.5, 0.25, 1.0, 0.5]))
+
+
+def test_reinforce_loss_on_a_hand_computed_episode(cartpole):
+    """loss = −(1/T) Σ_t γ^t G_t log π(a_t|s_t) for one 3-step episode."""
+    torch.manual_seed(1)
+    obs = torch.randn(3, 4)
+    td = episode_td(obs, torch.randn(3, 4), [1, 0, 1], [1.0, 1.0, 1.0], [False, False, True], [False] * 3)
+    actor, _ = make_actor_critic(cartpole, critic=False)
+    cfg = reinforce.Config(gamma=GAMMA)
+    reinforce.estimate(cfg, td, None)
+    g = [1 + GAMMA + GAMMA ** 2, 1 + GAMMA, 1.0]
+    torch.testing.assert_close(td["advantage"].reshape(-1), torch.tensor([g[0], GAMMA * g[1], GAMMA ** 2 * g[2]]))
+    logits = actor.module[0].module(obs)  # the policy network's logits, by hand
+    log_pi = torch.log_softmax(logits, -1)[torch.arange(3), torch.tensor([1, 0, 1])]
+    expected = -sum(GAMMA ** t * g[t] * log_pi[t] for t in range(3)) / 3
+    out = PolicyGradientLoss(actor)(td)
+    torch.testing.assert_close(out["loss_objective"], expected)
+
+
+def entropy_after_descending(loss_module, actor, td, key="loss_entropy"):
+    params = list(actor.parameters())
+    before = actor.get_dist(td).entropy().mean().item()
+    opt = torch.optim.SGD(params, lr=0.02)  # small steps: first order, no overshoot past the uniform policy
+    for _ in range(3):
+        opt.zero_grad()
+        loss_module(td)[key].backward()
+        opt.step()
+    return before, actor.get_dist(td).entropy().mean().item()
+
+
+@pytest.mark.parametrize("which", ["reinforce", "a2c", "ppo"])
+def test_the_entropy_bonus_raises_entropy_when_minimised(which, cartpole):
+    torch.manual_seed(2)
+    td = episode_td(torch.randn(16, 4), torch.randn(16, 4), [0] * 16, [1.0] * 16, [False] * 16, [False] * 16)
+    actor, critic = make_actor_critic(cartpole)
+    with torch.no_grad():  # a peaked policy to start from, so that entropy can rise
+        actor.module[0].module[-1].weight.mul_(0).add_(torch.randn_like(actor.module[0].module[-1].weight) * 3)
+    td["advantage"] = torch.zeros(16, 1)
+    td["value_target"] = torch.zeros(16, 1)
+    td["action_log_prob"] = actor.get_dist(td).log_prob(td["action"]).detach()
+    if which == "reinforce":
+        loss = PolicyGradientLoss(actor, entropy_coef=0.1)
+    elif which == "a2c":
+        loss = actor_critic.make_loss(actor_critic.Config(entropy_coef=0.1), actor, critic)
+    else:
+        loss = ppo.make_loss(ppo.Config(entropy_coef=0.1), actor, critic)
+    assert float(loss(td)["loss_entropy"].detach()) < 0  # a bonus: −c_H H
+    before, after = entropy_after_descending(loss, actor, td)
+    assert after > before + 1e-3
+
+
+@pytest.mark.parametrize("advantage, ratio, clipped", [(1.0, 1.5, True), (1.0, 1.1, False), (-1.0, 1.5, False),
+                                                      (-1.0, 0.5, True), (1.0, 0.5, False)])
+def test_clipping_stops_the_ratio_gradient_outside_the_trust_region(advantage, ratio, clipped, cartpole):
+    """min(ρA, clip(ρ, 1 ± ε)A) has zero gradient exactly where clipping picks the clipped term: ρ > 1 + ε with
+    A > 0, ρ < 1 − ε with A < 0."""
+    torch.manual_seed(3)
+    td = episode_td(torch.randn(1, 4), torch.randn(1, 4), [1], [1.0], [False], [False])
+    actor, critic = make_actor_critic(cartpole)
+    loss = ppo.make_loss(ppo.Config(clip_epsilon=0.2, entropy_coef=0.0), actor, critic)
+    log_pi = actor.get_dist(td).log_prob(td["action"]).detach()
+    td["action_log_prob"] = log_pi - math.log(ratio)  # π_old chosen so that ρ = π/π_old = ratio
+    td["advantage"] = torch.full((1, 1), advantage)
+    td["value_target"] = torch.zeros(1, 1)
+    actor.zero_grad()
+    loss(td)["loss_objective"].backward()
+    grad = sum(p.grad.abs().sum() for p in actor.parameters() if p.grad is not None)
+    assert (grad == 0) == clipped, float(grad)
+
+
+def test_clip_epsilon_decays_linearly_over_the_run(cartpole):
+    cfg = ppo.Config(clip_epsilon=0.12, clip_epsilon_end=0.02, total_frames=1000)
+    assert [round(ppo.clip_epsilon(cfg, f), 6) for f in (0, 500, 1000, 2000)] == [0.12, 0.07, 0.02, 0.02]
+    actor, critic = make_actor_critic(cartpole)
+    loss = ppo.make_loss(cfg, actor, critic)
+    ppo.set_clip(cfg, loss, 250)
+    assert float(loss.clip_epsilon) == pytest.approx(0.095)
+
+
+def test_episode_batcher_joins_episodes_across_batches():
+    def batch(dones):  # [N=2, T] with an index to follow each step
+        d = torch.tensor(dones).unsqueeze(-1)
+        return TensorDict({"i": torch.arange(d.numel()).reshape(d.shape), "next": {"done": d}}, batch_size=d.shape[:2])
+
+    b = EpisodeBatcher()
+    first = b.add(batch([[False, True, False], [False, False, False]]))
+    assert first["i"].reshape(-1).tolist() == [0, 1]  # env 0's first episode; env 1 has none yet
+    second = batch([[False, True, False], [True, False, False]])
+    out = b.add(second)
+    # env 0: its step 2 of batch 1 + steps 0-1 of batch 2; env 1: steps 3-5 of batch 1 + step 0 of batch 2
+    assert out["i"].reshape(-1).tolist() == [2, 0, 1, 3, 4, 5, 3]
+    assert out["next", "done"].reshape(-1).tolist() == [False, False, True, False, False, False, True]
+    b.clear()
+    assert b.add(batch([[False] * 3, [False] * 3])) is None
+
+
+def test_evaluation_uses_the_training_observation_statistics_frozen():
+    from torchrl.envs import ObservationNorm, VecNormV2
+
+    train_env = make_env("InvertedPendulum-v5", num_envs=2, seed=0, obs_norm=True)
+    eval_env = make_env("InvertedPendulum-v5", num_envs=2, seed=1, obs_norm=True, train=False)
+    train_env.rollout(50, break_when_any_done=False)
+    sync_obs_norm(train_env, eval_env)
+    live, frozen = find_transform(train_env, VecNormV2), find_transform(eval_env, ObservationNorm)
+    expected = live.to_observation_norm()
+    torch.testing.assert_close(frozen.loc, expected.loc)
+    torch.testing.assert_close(frozen.scale, expected.scale)
+    loc = frozen.loc.clone()
+    eval_env.rollout(50, break_when_any_done=False)  # evaluating does not move the statistics
+    torch.testing.assert_close(frozen.loc, loc)
+    train_env.rollout(50, break_when_any_done=False)  # training moves them; the eval env waits for the next sync
+    assert not torch.equal(live.to_observation_norm().loc, loc)
+    torch.testing.assert_close(frozen.loc, loc)
+
+
+def test_continuous_actions_are_clipped_for_the_env_only():
+    env = make_env("HalfCheetah-v5", num_envs=1, seed=0)
+    td = env.reset()
+    td["action"] = torch.tensor([[5.0, -5.0, 0.5, 0.0, 2.0, -0.3]])
+    out = env.step(td)
+    assert out["action"][0].tolist() == pytest.approx([5.0, -5.0, 0.5, 0.0, 2.0, -0.3])  # the sample, for log π
+    ctrl = env.base_env._env.envs[0].unwrapped.data.ctrl.tolist()
+    assert ctrl == pytest.approx([1.0, -1.0, 0.5, 0.0, 1.0, -0.3])  # what the simulator got
