@@ -64,7 +64,10 @@ def make_loss(cfg: Config, actor, critic) -> A2CLoss:
     return loss
 
 
-def train(cfg: Config, *, recipe: str = "actor_critic", continuous_only: bool = False, book=book_settings) -> dict:
+def train(cfg: Config, *, recipe: str = "actor_critic", continuous_only: bool = False, book=book_settings,
+          make_loss=make_loss, estimate=estimate) -> dict:
+    """Trains and returns the summary; a variant passes its own ``make_loss(cfg, actor, critic)`` or
+    ``estimate(cfg, data, loss)`` (chapter 10 passes continuous_only and its preset)."""
     return train_on_policy(cfg, recipe=recipe, make_loss=make_loss, estimate=estimate,
                            continuous_only=continuous_only, book=book)
 

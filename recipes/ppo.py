@@ -101,11 +101,13 @@ def set_clip(cfg: Config, loss: ClipPPOLoss, frames: int) -> None:
     loss.clip_epsilon.fill_(clip_epsilon(cfg, frames))
 
 
-def train(cfg: Config) -> dict:
+def train(cfg: Config, *, make_loss=make_loss, estimate=estimate, before_update=set_clip) -> dict:
+    """Trains and returns the summary; a variant passes its own ``make_loss(cfg, actor, critic)``,
+    ``estimate(cfg, data, loss)`` or schedule ``before_update(cfg, loss, frames)``."""
     if cfg.preset == "cpu" and is_mujoco(cfg.env):
         cfg = apply_preset(cfg, CPU_MUJOCO)
     return train_on_policy(cfg, recipe="ppo", make_loss=make_loss, estimate=estimate, book=book_settings,
-                           before_update=set_clip)
+                           before_update=before_update)
 
 
 if __name__ == "__main__":

@@ -42,7 +42,7 @@ def make_loss(cfg: Config, actor, critic):
     return PolicyGradientLoss(actor, entropy_coef=cfg.entropy_coef)
 
 
-def train(cfg: Config) -> dict:
+def train(cfg: Config, *, make_loss=make_loss, estimate=estimate) -> dict:
     return train_on_policy(cfg, recipe="reinforce", make_loss=make_loss, estimate=estimate, episodes=True,
                            critic=False, book=lambda c: BOOK)
 

@@ -42,7 +42,7 @@ def make_loss(cfg: Config, actor, critic):
     return ReinforceLoss(actor, critic, loss_critic_type="l2")
 
 
-def train(cfg: Config) -> dict:
+def train(cfg: Config, *, make_loss=make_loss, estimate=estimate) -> dict:
     return train_on_policy(cfg, recipe="reinforce_baseline", make_loss=make_loss, estimate=estimate,
                            episodes=True, book=lambda c: BOOK)
 

@@ -1,0 +1,788 @@
+"""PPO on CartPole-v1 and HalfCheetah-v5: our TorchRL recipe (recipes/ppo.py) against a plain PyTorch + gymnasium
+PPO loop with the same hyperparameters.
+
+    cd /work/main && .venv/bin/python -m benchmarks.ppo_speed           # CartPole 3 seeds (recipe budget), HalfCheetah 100k, 1 seed
+    .venv/bin/python -m benchmarks.ppo_speed --envs cartpole --seeds 5  # CartPole only, 5 seeds
+    .venv/bin/python -m benchmarks.ppo_speed --envs halfcheetah --halfcheetah-frames 200192  # (200000 is refused, see --help)
+    .venv/bin/python -m benchmarks.ppo_speed --quick                    # smoke check, 2 batches per run, < 60 s
+
+Sides, each run once per seed, one after the other (interleaved, the order rotating with the seed, so a change in
+the machine's load hits both alike):
+
+* ours: ``recipes.ppo.train(ppo.Config(...))``: a TorchRL ``Collector`` over a ``GymWrapper``'d gymnasium
+  ``SyncVectorEnv`` (envs/gym_envs.py: ``RewardSum``; MuJoCo: ``DoubleToFloat``, ``VecNormV2`` + ``ClipTransform``
+  ±10, actions clipped to the Box on their way in), ``ProbabilisticActor`` / ``ValueOperator`` MLPs
+  (modules/policies.py), TorchRL's ``GAE`` and ``ClipPPOLoss``, and the shared on-policy loop and Trainer
+  (recipes/common/on_policy.py, learning.py: evaluation, a checkpoint every 50k frames and at the end, the
+  learning-curve plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer methods,
+  ``ppo.estimate`` and ``SyncVectorEnv.step`` (timers only) to split that time and stamp each evaluation.
+* plain: the same algorithm in plain PyTorch + gymnasium, written here: a ``SyncVectorEnv`` of ``num_envs`` envs
+  with SAME_STEP autoreset (the true s' of a finished episode from ``info["final_obs"]``: a terminated step does
+  not bootstrap, a truncated one does); the same networks (separate tanh MLPs, PyTorch's default init,
+  orthogonal gain-0.01 policy output layer; a categorical over logits, or a Gaussian with a learned
+  state-independent log σ = 0 at the start, the action clipped to the Box only when sent to the env); rollouts
+  of ``rollout_len`` steps; GAE(γ, λ) under no_grad once per batch; advantages normalised over the batch
+  (``on_policy.normalize``); ``epochs`` passes of random minibatches (the last partial one dropped); loss =
+  clipped surrogate + ``value_coef``·MSE + entropy bonus; the recipe's optimiser (``on_policy.make_optimizer``:
+  Adam, fused, π and V param groups); grad-norm clip over all parameters; ε from ``ppo.clip_epsilon`` at the
+  frames before each batch. MuJoCo observation normalisation reproduces VecNormV2(decay=1, reduce_batch_dims)
+  + clip ±10 step for step: the statistics (count, mean, mean of squares, in float32) take each step's batch of
+  true next observations, and, when any env finished, the batch after the reset again (VecNormV2 normalises
+  the whole reset batch: the reset envs' first observations and the other envs' current ones once more; checked
+  against TorchRL to 4 digits); scale = sqrt(E[x²] − mean²) clamped at 1e-4. The evaluation protocol is the
+  recipe's: every ``eval_every`` frames and at the end, the first episode of each of ``eval_episodes`` separate
+  envs, deterministic (argmax / Gaussian mean), observations normalised by the training statistics, frozen.
+  Not reproduced: ours restarts the training episodes after each checkpoint (for exact resume), and writes
+  checkpoints and a plot (their time is in ours' wall time and shown in the split).
+
+Every hyperparameter comes from ``ppo.Config()`` (HalfCheetah: ``ppo.Config(env="HalfCheetah-v5")`` with
+``ppo.CPU_MUJOCO`` applied by ``learning.apply_preset``, as ``ppo.train`` does), so the sides cannot drift
+apart; only the budget (``total_frames``, and ``eval_every`` for --quick) is set here.
+
+Reported per side (median [min–max] over seeds): SPS = frames / wall time (evaluation included; also without
+it), wall time, frames and wall time until the mean evaluation return first reaches ``--target`` (CartPole; the
+wall time is taken when that evaluation ends), the best and final evaluation return, and ours/plain ratios
+(median of the per-seed ratios). HalfCheetah: SPS, wall time, the return of each evaluation, the final
+evaluation and training returns. A second table splits each side's wall time: collection (of which
+gymnasium's ``SyncVectorEnv.step``), GAE, gradient updates, evaluation, checkpoint + plot (ours), the rest.
+torch uses one thread. Results: tables on stdout and ``benchmarks/out/ppo_speed.json``.
+
+HalfCheetah note: at the commit this was written against, ``envs/gym_envs.make_env`` fails for every Box action
+space (it passes the per-dimension bounds as vectors to TorchRL's ``ClipTransform``, which takes scalars only).
+While ours runs, the benchmark therefore wraps ``gym_envs.ClipTransform`` so that bounds equal in every
+dimension (HalfCheetah: ±1) are passed as scalars, the same clip; it refuses other bounds. Whether it was needed
+is printed and recorded (``settings.clip_shim_used``); once the recipe is fixed the wrapper does nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import platform
+import random
+import statistics
+import sys
+import tempfile
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torch import nn
+
+from envs import gym_envs
+from recipes import ppo
+from recipes.common import learning, on_policy
+
+ENVS = {"cartpole": "CartPole-v1", "halfcheetah": "HalfCheetah-v5"}
+TARGET_RETURN = 475.0  # CartPole-v1
+HALFCHEETAH_FRAMES = 100_000
+DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "ppo_speed.json"
+SIDES = ("ours", "plain")
+LABELS = {"ours": "ours (TorchRL recipe)", "plain": "plain PyTorch + gymnasium"}
+RECIPE_FILES = ("recipes/ppo.py", "recipes/common/on_policy.py", "recipes/common/learning.py", "envs/gym_envs.py",
+                "modules/policies.py")
+TIMER_KEYS = ("collect", "env_step", "gae", "update", "eval", "checkpoint_plot", "other")
+
+perf = time.perf_counter
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def loadavg() -> str:
+    """The 1, 5 and 15 minute load averages (other jobs share this machine's cores)."""
+    try:
+        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
+    except OSError:
+        return "n/a"
+
+
+def load_1min() -> float | None:
+    try:
+        return float(Path("/proc/loadavg").read_text().split()[0])
+    except (OSError, ValueError):
+        return None
+
+
+def source_state() -> dict:
+    """The git commit and which of the recipe's files differ from it (what exactly was measured)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                                timeout=10).stdout.strip()
+        status = subprocess.run(["git", "status", "--porcelain", "--", *RECIPE_FILES], cwd=root, capture_output=True,
+                                text=True, timeout=10).stdout
+    except (OSError, subprocess.SubprocessError):
+        return dict(commit=None, modified=None)
+    return dict(commit=commit or None, modified=[line[3:] for line in status.splitlines()])
+
+
+# =====================================================================================================
+# The configuration: the recipe's, as ppo.train resolves it
+# =====================================================================================================
+def as_train_resolves(cfg: ppo.Config) -> ppo.Config:
+    """What ``ppo.train`` does to a config before training (the CPU MuJoCo preset on options at their default)."""
+    if cfg.preset == "cpu" and on_policy.is_mujoco(cfg.env):
+        return learning.apply_preset(cfg, ppo.CPU_MUJOCO)
+    return cfg
+
+
+def recipe_config(env_id: str, **budget) -> ppo.Config:
+    """``ppo.Config(env=env_id)`` as ``ppo.train`` resolves it, with ``budget`` (total_frames, eval_every) set.
+
+    ``ppo.train`` applies its preset again to every option equal to the Config default, so a budget equal to a
+    default (e.g. 200_000 frames on HalfCheetah) would be replaced by the preset's; refuse it rather than let
+    the two sides train on different budgets."""
+    cfg = dataclasses.replace(as_train_resolves(ppo.Config(env=env_id)), **budget)
+    cfg.validate()
+    again = as_train_resolves(cfg)
+    if again != cfg:
+        changed = {f.name: (getattr(cfg, f.name), getattr(again, f.name)) for f in dataclasses.fields(cfg)
+                   if getattr(cfg, f.name) != getattr(again, f.name)}
+        raise ValueError(f"{env_id}: ppo.train would change {changed} (given value equals the Config default, "
+                         "so its preset overrides it); pick a slightly different value")
+    return cfg
+
+
+def obs_norm_on(cfg: ppo.Config) -> bool:
+    return cfg.obs_norm == "on" or (cfg.obs_norm == "auto" and on_policy.is_mujoco(cfg.env))
+
+
+# =====================================================================================================
+# The plain loop: gymnasium SyncVectorEnv + nn.Sequential MLPs + torch.distributions, no TorchRL/tensordict
+# =====================================================================================================
+ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
+
+
+def plain_mlp(in_features: int, hidden: tuple[int, ...], activation: str, out_features: int | None) -> nn.Sequential:
+    """TorchRL's MLP as modules/policies.py builds it: Linear/activation layers, PyTorch's default init;
+    ``out_features=None``: a torso (every layer activated)."""
+    layers, d = [], in_features
+    for h in hidden:
+        layers += [nn.Linear(d, h), ACTIVATIONS[activation]()]
+        d = h
+    if out_features is not None:
+        layers.append(nn.Linear(d, out_features))
+    return nn.Sequential(*layers)
+
+
+class PlainActor(nn.Module):
+    """π_θ(a|s): torso + an output layer (orthogonal init, gain 0.01, zero bias) giving categorical logits, or
+    the Gaussian mean μ(s) with a learned state-independent log σ (init 0)."""
+
+    def __init__(self, obs_dim: int, action_dim: int, continuous: bool, hidden: tuple[int, ...], activation: str):
+        super().__init__()
+        self.continuous = continuous
+        self.torso = plain_mlp(obs_dim, hidden, activation, None)
+        self.head = nn.Linear(hidden[-1], action_dim)
+        nn.init.orthogonal_(self.head.weight, gain=0.01)
+        nn.init.zeros_(self.head.bias)
+        if continuous:
+            self.log_std = nn.Parameter(torch.zeros(action_dim))
+
+    def dist(self, obs: torch.Tensor) -> torch.distributions.Distribution:
+        out = self.head(self.torso(obs))
+        if self.continuous:
+            return torch.distributions.Normal(out, self.log_std.exp().expand_as(out), validate_args=False)
+        return torch.distributions.Categorical(logits=out, validate_args=False)
+
+    def log_prob(self, dist, action: torch.Tensor) -> torch.Tensor:
+        lp = dist.log_prob(action)
+        return lp.sum(-1) if self.continuous else lp
+
+    def entropy(self, dist) -> torch.Tensor:
+        h = dist.entropy()
+        return h.sum(-1) if self.continuous else h
+
+    @torch.no_grad()
+    def deterministic(self, obs: torch.Tensor) -> torch.Tensor:
+        out = self.head(self.torso(obs))
+        return out if self.continuous else out.argmax(-1)
+
+
+class RunningObsNorm:
+    """VecNormV2(decay=1.0, reduce_batch_dims=True, eps=1e-4) followed by a clip to ±clip, on plain tensors."""
+
+    def __init__(self, dim: int, eps: float = 1e-4, clip: float = 10.0):
+        self.count, self.eps, self.clip = 0, eps, clip
+        self.mean = torch.zeros(dim)
+        self.mean_sq = torch.zeros(dim)
+
+    def update(self, x: torch.Tensor) -> None:
+        """One batch [N, dim]: mean and mean of squares move towards the batch's by N / count."""
+        n = x.shape[0]
+        self.count += n
+        w = n / self.count
+        self.mean.lerp_(x.mean(0), w)
+        self.mean_sq.lerp_(x.pow(2).mean(0), w)
+
+    def loc_scale(self) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.mean.clone(), (self.mean_sq - self.mean.pow(2)).sqrt().clamp_min(self.eps)
+
+    def __call__(self, x: torch.Tensor, loc_scale=None) -> torch.Tensor:
+        loc, scale = loc_scale if loc_scale is not None else self.loc_scale()
+        return ((x - loc) / scale).clamp(-self.clip, self.clip)
+
+
+def plain_vec_env(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
+    return gym.vector.SyncVectorEnv([lambda: gym.make(env_id)] * n, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+def true_next_obs(next_obs: np.ndarray, info: dict) -> np.ndarray:
+    """SAME_STEP autoreset: a finished env's slot holds its reset observation; its real s' is in final_obs."""
+    mask = info.get("_final_obs")
+    if mask is None or not mask.any():
+        return next_obs
+    out = next_obs.copy()
+    out[mask] = np.stack(info["final_obs"][mask])
+    return out
+
+
+def as_obs(x: np.ndarray) -> torch.Tensor:
+    return torch.as_tensor(x, dtype=torch.float32)  # MuJoCo observations are float64 (ours: DoubleToFloat)
+
+
+class TimedStep:
+    """``envs.step`` with a timer (what the split table calls gymnasium's step)."""
+
+    def __init__(self, envs, timers: dict, key: str):
+        self.envs, self.timers, self.key = envs, timers, key
+
+    def __call__(self, action):
+        t = perf()
+        out = self.envs.step(action)
+        self.timers[self.key] += perf() - t
+        return out
+
+
+@torch.no_grad()
+def plain_evaluate(actor: PlainActor, envs, seed: int, norm: RunningObsNorm | None, bounds, timers: dict) -> list[float]:
+    """Return of the first episode of each env, deterministic, observation statistics frozen (recipe's evaluate)."""
+    n = envs.num_envs
+    frozen = norm.loc_scale() if norm is not None else None
+    obs, _ = envs.reset(seed=seed)
+    returns = np.full(n, np.nan)
+    running = np.zeros(n)
+    finished = np.zeros(n, dtype=bool)
+    step = TimedStep(envs, timers, "eval_env_step")
+    while not finished.all():
+        x = as_obs(obs)
+        a = actor.deterministic(norm(x, frozen) if norm is not None else x)
+        if bounds is not None:
+            a = a.clamp(*bounds)
+        obs, reward, terminated, truncated, _ = step(a.numpy())
+        running += reward
+        done = terminated | truncated
+        new = done & ~finished
+        returns[new] = running[new]
+        finished |= done
+        running[done] = 0.0
+    return returns.tolist()
+
+
+def gae(cfg: ppo.Config, reward, value, next_value, terminated, done) -> torch.Tensor:
+    """A_t over a [T, N] rollout: δ_t = r_t + γ (1 − terminated_t) V(s'_t) − V(s_t), A_t = δ_t + γλ (1 − done_t) A_{t+1}."""
+    T = reward.shape[0]
+    adv = torch.zeros_like(reward)
+    delta = reward + cfg.gamma * (1.0 - terminated) * next_value - value
+    carry = (cfg.gamma * cfg.gae_lambda) * (1.0 - done)
+    last = torch.zeros_like(reward[0])
+    for t in range(T - 1, -1, -1):
+        last = delta[t] + carry[t] * last
+        adv[t] = last
+    return adv
+
+
+def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
+    """The plain PPO loop; returns the same summary fields as ours plus timers and evaluation timestamps."""
+    if cfg.shared:
+        raise ValueError("the plain loop implements separate π and V networks (the recipe's default, shared=False)")
+    random.seed(cfg.seed)
+    np.random.seed(cfg.seed)
+    torch.manual_seed(cfg.seed)
+    envs = plain_vec_env(cfg.env, cfg.num_envs)
+    eval_envs = plain_vec_env(cfg.env, cfg.eval_episodes)
+    obs_dim = int(np.prod(envs.single_observation_space.shape))
+    space = envs.single_action_space
+    continuous = isinstance(space, gym.spaces.Box)
+    action_dim = int(space.shape[0]) if continuous else int(space.n)
+    bounds = (torch.as_tensor(space.low, dtype=torch.float32), torch.as_tensor(space.high, dtype=torch.float32)) \
+        if continuous else None
+    actor = PlainActor(obs_dim, action_dim, continuous, cfg.hidden, cfg.activation)
+    critic = plain_mlp(obs_dim, cfg.hidden, cfg.activation, 1)
+    optim = on_policy.make_optimizer(cfg, actor, critic)  # the recipe's optimiser: fused Adam, π and V groups
+    params = [p for group in optim.param_groups for p in group["params"]]
+    norm = RunningObsNorm(obs_dim) if obs_norm_on(cfg) else None
+    N, T = cfg.num_envs, cfg.rollout_len
+    B = N * T
+    obs_buf = torch.zeros(T, N, obs_dim)
+    next_buf = torch.zeros(T, N, obs_dim)
+    act_buf = torch.zeros(T, N, action_dim) if continuous else torch.zeros(T, N, dtype=torch.long)
+    logp_buf, rew_buf, term_buf, done_buf = (torch.zeros(T, N) for _ in range(4))
+    timers = dict(collect=0.0, env_step=0.0, gae=0.0, update=0.0, eval=0.0, eval_env_step=0.0)
+    step = TimedStep(envs, timers, "env_step")
+    history, stamps, train_returns = [], [], []
+    frames, updates, next_eval = 0, 0, cfg.eval_every
+    episode_return = np.zeros(N)
+    t0 = perf()
+    raw, _ = envs.reset(seed=cfg.seed * 1_000_003)
+    obs = as_obs(raw)
+    if norm is not None:
+        norm.update(obs)
+        obs = norm(obs)
+    while frames < cfg.total_frames:
+        # ---- collect T steps of each env with π_θ ----
+        t = perf()
+        finished_returns = []
+        with torch.no_grad():
+            for i in range(T):
+                dist = actor.dist(obs)
+                action = dist.sample()
+                obs_buf[i], act_buf[i], logp_buf[i] = obs, action, actor.log_prob(dist, action)
+                a_env = action.clamp(*bounds) if continuous else action
+                raw, reward, terminated, truncated, info = step(a_env.numpy())
+                done = terminated | truncated
+                nxt = as_obs(true_next_obs(raw, info))
+                if norm is not None:
+                    norm.update(nxt)
+                    nxt = norm(nxt)
+                next_buf[i] = nxt
+                rew_buf[i] = torch.from_numpy(np.asarray(reward, dtype=np.float32))
+                term_buf[i] = torch.from_numpy(terminated.astype(np.float32))
+                done_buf[i] = torch.from_numpy(done.astype(np.float32))
+                episode_return += reward
+                if done.any():
+                    finished_returns += episode_return[done].tolist()
+                    episode_return[done] = 0.0
+                    reset_obs = as_obs(raw)
+                    if norm is not None:  # VecNormV2 takes the whole batch after a reset once more
+                        norm.update(reset_obs)
+                        reset_obs = norm(reset_obs)
+                    obs = nxt.clone()
+                    mask = torch.from_numpy(done)
+                    obs[mask] = reset_obs[mask]
+                else:
+                    obs = nxt
+        timers["collect"] += perf() - t
+        # ---- A_t by GAE under θ_old, normalised over the batch ----
+        t = perf()
+        with torch.no_grad():
+            value = critic(obs_buf).squeeze(-1)
+            next_value = critic(next_buf).squeeze(-1)
+            adv = gae(cfg, rew_buf, value, next_value, term_buf, done_buf)
+            target = adv + value
+        timers["gae"] += perf() - t
+        t = perf()
+        with torch.no_grad():
+            if cfg.normalize_advantage:
+                adv = on_policy.normalize(adv)
+        eps = ppo.clip_epsilon(cfg, frames)
+        b_obs, b_act, b_logp = obs_buf.reshape(B, obs_dim), act_buf.reshape(B, *act_buf.shape[2:]), logp_buf.reshape(B)
+        b_adv, b_target = adv.reshape(B), target.reshape(B)
+        size = cfg.minibatch_size if cfg.minibatch_size is not None and cfg.minibatch_size < B else B
+        for _ in range(cfg.epochs):
+            perm = torch.randperm(B)
+            for start in range(0, B - size + 1, size):  # the last partial minibatch is dropped
+                idx = perm[start:start + size]
+                mb_obs, mb_adv = b_obs[idx], b_adv[idx]
+                dist = actor.dist(mb_obs)
+                ratio = (actor.log_prob(dist, b_act[idx]) - b_logp[idx]).exp()
+                surrogate = torch.min(ratio * mb_adv, ratio.clamp(1.0 - eps, 1.0 + eps) * mb_adv)
+                loss = -surrogate.mean()
+                loss = loss + cfg.value_coef * (critic(mb_obs).squeeze(-1) - b_target[idx]).pow(2).mean()
+                if cfg.entropy_coef > 0:
+                    loss = loss - cfg.entropy_coef * actor.entropy(dist).mean()
+                optim.zero_grad()
+                loss.backward()
+                if cfg.max_grad_norm is not None:
+                    nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+                optim.step()
+                updates += 1
+        loss.item()  # what ours logs once per batch
+        timers["update"] += perf() - t
+        frames += B
+        train_returns += [(frames, r) for r in finished_returns]
+        if frames >= next_eval or frames >= cfg.total_frames:
+            t = perf()
+            k = len(history)
+            mean = float(np.mean(plain_evaluate(actor, eval_envs, cfg.seed * 1_000_003 + 7_919 * (k + 1), norm,
+                                                bounds, timers)))
+            timers["eval"] += perf() - t
+            history.append((frames, mean))
+            stamps.append(dict(frames=frames, ret=mean, wall_s=perf() - t0, eval_s=timers["eval"]))
+            next_eval += cfg.eval_every * max(1, math.ceil((frames - next_eval + 1) / cfg.eval_every))
+    wall = perf() - t0
+    envs.close()
+    eval_envs.close()
+    del timers["eval_env_step"]
+    timers["checkpoint_plot"] = 0.0
+    timers["other"] = max(0.0, wall - sum(timers[k] for k in ("collect", "gae", "update", "eval")))
+    last = [r for f, r in train_returns if f > frames - cfg.eval_every]
+    return summarise(frames, wall, history, stamps, timers, updates, target_return,
+                     final_train_return=sum(last) / len(last) if last else None)
+
+
+# =====================================================================================================
+# Ours: recipes.ppo.train with timers around a few Trainer methods, ppo.estimate and SyncVectorEnv.step
+# =====================================================================================================
+@contextmanager
+def instrumented(probe: dict):
+    """Times Trainer's collector generator vs the loop body, evaluations, checkpoints, plot; GAE; gymnasium steps."""
+    T = learning.Trainer
+    V = gym.vector.SyncVectorEnv
+    orig = dict(batches=T.batches, _evaluate=T._evaluate, save=T.save, plot=T.plot)
+    orig_estimate, orig_step = ppo.estimate, V.step
+    state = dict(in_gen=False, in_eval=False)
+
+    def batches(self, collector, *args, **kwargs):
+        gen = orig["batches"](self, collector, *args, **kwargs)
+        while True:
+            t = perf()
+            state["in_gen"] = True
+            try:
+                data = next(gen)
+            except StopIteration:
+                return
+            finally:
+                state["in_gen"] = False
+                probe["generator"] += perf() - t
+            t = perf()
+            yield data
+            probe["body"] += perf() - t
+
+    def _evaluate(self):
+        t = perf()
+        state["in_eval"] = True
+        try:
+            orig["_evaluate"](self)
+        finally:
+            state["in_eval"] = False
+        probe["eval"] += perf() - t
+        frames, ret = self.eval_history[-1]
+        probe["stamps"].append(dict(frames=frames, ret=ret, wall_s=self.wall_time_s, eval_s=probe["eval"]))
+
+    def save(self):
+        t = perf()
+        out = orig["save"](self)
+        probe["checkpoint_in_gen" if state["in_gen"] else "checkpoint"] += perf() - t
+        return out
+
+    def plot(self):
+        t = perf()
+        out = orig["plot"](self)
+        probe["plot"] += perf() - t
+        return out
+
+    def estimate(cfg, data, loss):
+        t = perf()
+        out = orig_estimate(cfg, data, loss)
+        probe["gae"] += perf() - t
+        return out
+
+    def step(self, actions):
+        t = perf()
+        out = orig_step(self, actions)
+        if not state["in_eval"]:
+            probe["env_step"] += perf() - t
+        return out
+
+    T.batches, T._evaluate, T.save, T.plot = batches, _evaluate, save, plot
+    ppo.estimate, V.step = estimate, step
+    try:
+        yield probe
+    finally:
+        for name, f in orig.items():
+            setattr(T, name, f)
+        ppo.estimate, V.step = orig_estimate, orig_step
+
+
+@contextmanager
+def clip_shim(used: dict):
+    """While ours runs: bounds equal in every dimension go to ``ClipTransform`` as scalars (see the docstring)."""
+    orig = gym_envs.ClipTransform
+
+    def scalar(v):
+        if isinstance(v, (torch.Tensor, np.ndarray)) and torch.as_tensor(v).numel() > 1:
+            flat = torch.as_tensor(v).flatten()
+            if not bool((flat == flat[0]).all()):
+                raise ValueError(f"the benchmark's ClipTransform shim handles equal bounds only, got {v}")
+            used["used"] = True
+            return float(flat[0])
+        return v
+
+    def ClipTransform(*args, low=None, high=None, **kwargs):  # noqa: N802
+        return orig(*args, low=scalar(low), high=scalar(high), **kwargs)
+
+    gym_envs.ClipTransform = ClipTransform
+    try:
+        yield
+    finally:
+        gym_envs.ClipTransform = orig
+
+
+def ours_train(cfg: ppo.Config, target_return: float | None, shim: dict) -> dict:
+    probe = dict(generator=0.0, body=0.0, eval=0.0, checkpoint=0.0, checkpoint_in_gen=0.0, plot=0.0, gae=0.0,
+                 env_step=0.0, stamps=[])
+    with tempfile.TemporaryDirectory(prefix="ppo_speed_") as tmp:
+        run_cfg = dataclasses.replace(cfg, run_dir=str(Path(tmp) / "run"), logger="none", quiet=True,
+                                      stop_return=None)
+        with clip_shim(shim), instrumented(probe):
+            summary = ppo.train(run_cfg)
+    if summary["frames"] < cfg.total_frames:
+        raise RuntimeError(f"ours stopped at {summary['frames']} frames of {cfg.total_frames}")
+    wall = float(summary["wall_time_s"])
+    # evaluations and the checkpoints at checkpoint_every run inside the generator; the final save and plot after
+    timers = dict(collect=probe["generator"] - probe["eval"] - probe["checkpoint_in_gen"], env_step=probe["env_step"],
+                  gae=probe["gae"], update=probe["body"] - probe["gae"], eval=probe["eval"],
+                  checkpoint_plot=probe["checkpoint"] + probe["checkpoint_in_gen"] + probe["plot"])
+    timers["other"] = max(0.0, wall - sum(timers[k] for k in ("collect", "gae", "update", "eval", "checkpoint_plot")))
+    out = summarise(summary["frames"], wall, [tuple(x) for x in summary["eval_history"]], probe["stamps"], timers,
+                    summary["updates"], target_return, final_train_return=summary.get("final_train_return"))
+    out["recipe_sps"] = summary["sps"]
+    return out
+
+
+# =====================================================================================================
+# Both: the summary
+# =====================================================================================================
+def summarise(frames: int, wall: float, history: list, stamps: list, timers: dict, updates: int,
+              target_return: float | None, final_train_return: float | None) -> dict:
+    first = next((s for s in stamps if s["ret"] >= target_return), None) if target_return is not None else None
+    evals = [r for _, r in history]
+    return dict(
+        frames=int(frames), wall_s=wall, sps=frames / wall, sps_excl_eval=frames / max(wall - timers["eval"], 1e-9),
+        updates=int(updates), best_eval_return=max(evals) if evals else None,
+        final_eval_return=evals[-1] if evals else None, final_train_return=final_train_return, eval_history=history,
+        frames_to_target=first["frames"] if first else None, wall_s_to_target=first["wall_s"] if first else None,
+        train_s_to_target=first["wall_s"] - first["eval_s"] if first else None, timers=timers)
+
+
+# =====================================================================================================
+# Main
+# =====================================================================================================
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.ppo_speed", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--envs", default="cartpole,halfcheetah", metavar="LIST",
+                   help="comma-separated envs to run, of: cartpole (CartPole-v1), halfcheetah (HalfCheetah-v5); "
+                        "default both")
+    p.add_argument("--seeds", type=int, default=3, metavar="N",
+                   help="CartPole: seeds first-seed..first-seed+N-1 (default 3; --quick: 1)")
+    p.add_argument("--halfcheetah-seeds", type=int, default=1, metavar="N",
+                   help="HalfCheetah: number of seeds, from --first-seed (default 1)")
+    p.add_argument("--first-seed", type=int, default=0, metavar="S", help="first seed of both envs (default 0)")
+    p.add_argument("--cartpole-frames", type=int, default=None, metavar="N",
+                   help=f"CartPole training frames per run (default: the recipe's {ppo.Config().total_frames})")
+    p.add_argument("--halfcheetah-frames", type=int, default=HALFCHEETAH_FRAMES, metavar="N",
+                   help=f"HalfCheetah training frames per run (default {HALFCHEETAH_FRAMES}; the recipe's CPU "
+                        f"preset trains {ppo.CPU_MUJOCO['total_frames']}); a run ends at the first whole batch "
+                        f"({ppo.CPU_MUJOCO['num_envs'] * ppo.CPU_MUJOCO['rollout_len']} frames) at or past it. "
+                        f"{ppo.Config().total_frames} is refused: it equals the Config default, which ppo.train "
+                        "replaces by the preset's")
+    p.add_argument("--target", type=float, default=TARGET_RETURN,
+                   help=f"CartPole evaluation return for the time-to-target columns (default {TARGET_RETURN:g})")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke check: both envs, 1 seed, 2 batches per run (CartPole 512 frames, evaluating "
+                        "every batch; HalfCheetah 4096 frames, one evaluation at the end), < 60 s; the numbers "
+                        "mean nothing")
+    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    args = p.parse_args(argv)
+    given = argv if argv is not None else sys.argv[1:]
+    args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
+    unknown = [e for e in args.envs if e not in ENVS]
+    if unknown or not args.envs:
+        p.error(f"--envs: unknown {unknown or args.envs}; choose from {', '.join(ENVS)}")
+    if args.quick and "--seeds" not in given:
+        args.seeds = 1
+    for name in ("seeds", "halfcheetah_seeds"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+    for name in ("cartpole_frames", "halfcheetah_frames"):
+        v = getattr(args, name)
+        if v is not None and v < 1:
+            p.error(f"--{name.replace('_', '-')} must be at least 1, got {v}")
+    try:
+        configs(args)
+    except ValueError as e:
+        p.error(str(e))
+    return args
+
+
+def configs(args) -> dict[str, ppo.Config]:
+    out = {}
+    for key in args.envs:
+        env_id = ENVS[key]
+        base = as_train_resolves(ppo.Config(env=env_id))
+        if args.quick:
+            fpb = base.frames_per_batch
+            budget = dict(total_frames=2 * fpb, eval_every=fpb if key == "cartpole" else 2 * fpb)
+        elif key == "cartpole":
+            budget = dict(total_frames=args.cartpole_frames) if args.cartpole_frames is not None else {}
+        else:
+            budget = dict(total_frames=args.halfcheetah_frames)
+        out[key] = recipe_config(env_id, **budget)
+    return out
+
+
+def median(xs: list) -> float | None:
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def fmt(x, spec: str = ".0f", none: str = "—") -> str:
+    return none if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
+
+
+def fmt_x(x, spec: str = ".2f") -> str:
+    return "—" if x is None else f"{format(x, spec)}×"
+
+
+def fmt_range(xs: list, spec: str = ".0f") -> str:
+    """median [min–max] over seeds; runs that never reached the target show as a count."""
+    vals = [x for x in xs if x is not None]
+    if not vals:
+        return "—"
+    s = fmt(statistics.median(vals), spec)
+    if len(xs) > 1:
+        s += f" [{fmt(min(vals), spec)}–{fmt(max(vals), spec)}]"
+    if len(vals) < len(xs):
+        s += f" ({len(vals)}/{len(xs)})"
+    return s
+
+
+def per_seed_ratio(ours: list, plain: list, key: str) -> tuple[float | None, int]:
+    r = [o[key] / p[key] for o, p in zip(ours, plain) if o[key] is not None and p[key] is not None and p[key] > 0]
+    return median(r), len(r)
+
+
+def aggregate(runs: dict) -> tuple[dict, dict]:
+    agg = {}
+    for side in SIDES:
+        rs = runs[side]
+        agg[side] = {k: median([r[k] for r in rs]) for k in (
+            "sps", "sps_excl_eval", "wall_s", "frames_to_target", "wall_s_to_target", "train_s_to_target",
+            "best_eval_return", "final_eval_return", "final_train_return")}
+        agg[side]["reached_target"] = sum(r["frames_to_target"] is not None for r in rs)
+        agg[side]["timers"] = {k: median([r["timers"][k] for r in rs]) for k in TIMER_KEYS}
+    ratios = {}
+    for key in ("sps", "sps_excl_eval", "wall_s", "frames_to_target", "wall_s_to_target", "train_s_to_target"):
+        ratios[key], n = per_seed_ratio(runs["ours"], runs["plain"], key)
+        if key == "wall_s_to_target":
+            ratios["seeds_both_reached"] = n
+    return agg, ratios
+
+
+def print_tables(key: str, cfg: ppo.Config, runs: dict, ratios: dict, args) -> None:
+    seeds = len(runs["ours"])
+    quick = ", --quick budget" if args.quick else ""
+    print()
+    print(f"### PPO on {cfg.env}: ours vs plain PyTorch + gymnasium ({runs['ours'][0]['frames']} frames, {seeds} "
+          f"seed{'s' if seeds > 1 else ''}, median [min–max]{quick})")
+    print()
+    if key == "cartpole":
+        tg = f"{args.target:g}"
+        print(f"| implementation | SPS | SPS excl. eval | wall s | frames to {tg} | s to {tg} | best eval return "
+              f"| final eval return |")
+        print("|---|---|---|---|---|---|---|---|")
+        for side in SIDES:
+            rs = runs[side]
+            col = lambda k, spec=".0f": fmt_range([r[k] for r in rs], spec)  # noqa: E731
+            print(f"| {LABELS[side]} | {col('sps')} | {col('sps_excl_eval')} | {col('wall_s', '.1f')} "
+                  f"| {col('frames_to_target')} | {col('wall_s_to_target', '.1f')} | {col('best_eval_return', '.1f')} "
+                  f"| {col('final_eval_return', '.1f')} |")
+        n = ratios["seeds_both_reached"]
+        print(f"| ratio ours / plain | {fmt_x(ratios['sps'])} | {fmt_x(ratios['sps_excl_eval'])} "
+              f"| {fmt_x(ratios['wall_s'])} | {fmt_x(ratios['frames_to_target'])} "
+              f"| {fmt_x(ratios['wall_s_to_target'])} ({n} seed{'s' if n != 1 else ''}) | | |")
+    else:
+        print("| implementation | SPS | SPS excl. eval | wall s | final eval return | final train return "
+              "| eval return at frames |")
+        print("|---|---|---|---|---|---|---|")
+        for side in SIDES:
+            rs = runs[side]
+            col = lambda k, spec=".0f": fmt_range([r[k] for r in rs], spec)  # noqa: E731
+            hist = "; ".join(", ".join(f"{f}: {fmt(v, '.1f')}" for f, v in r["eval_history"]) for r in rs)
+            print(f"| {LABELS[side]} | {col('sps')} | {col('sps_excl_eval')} | {col('wall_s', '.1f')} "
+                  f"| {col('final_eval_return', '.1f')} | {col('final_train_return', '.1f')} | {hist} |")
+        print(f"| ratio ours / plain | {fmt_x(ratios['sps'])} | {fmt_x(ratios['sps_excl_eval'])} "
+              f"| {fmt_x(ratios['wall_s'])} | | | |")
+    print()
+    print(f"Where the wall time goes on {cfg.env} (s, median over seeds; ours: timers around Trainer methods, "
+          "ppo.estimate and SyncVectorEnv.step):")
+    print()
+    names = dict(collect="collect (env + policy + framework)", env_step="↳ of which gymnasium step",
+                 gae="GAE", update="updates (minibatches, loss, backward, clip, Adam)", eval="evaluation",
+                 checkpoint_plot="checkpoint + plot", other="other")
+    print("| implementation | " + " | ".join(names[k] for k in TIMER_KEYS) + " | wall |")
+    print("|---|" + "---|" * (len(TIMER_KEYS) + 1))
+    for side in SIDES:
+        t = {k: median([r["timers"][k] for r in runs[side]]) for k in TIMER_KEYS}
+        print(f"| {LABELS[side]} | " + " | ".join(fmt(t[k], '.1f') for k in TIMER_KEYS) +
+              f" | {fmt(median([r['wall_s'] for r in runs[side]]), '.1f')} |")
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parse_args(argv)
+    torch.set_num_threads(1)
+    cfgs = configs(args)
+    seeds = {k: list(range(args.first_seed, args.first_seed + (args.seeds if k == "cartpole" else
+                                                                 args.halfcheetah_seeds))) for k in cfgs}
+    load_start = loadavg()
+    source = source_state()
+    log(f"ppo_speed: recipe at {source['commit']}, modified: {source['modified']}; loadavg at start {load_start}")
+    shim = dict(used=False)
+    t_start = perf()
+    runs = {k: {s: [] for s in SIDES} for k in cfgs}
+    for key, base in cfgs.items():
+        target = args.target if key == "cartpole" else None
+        log(f"ppo_speed: {base.env}, {base.total_frames} frames ({base.frames_per_batch} per batch), "
+            f"eval every {base.eval_every}, seeds {seeds[key]}")
+        for i, seed in enumerate(seeds[key]):
+            cfg = dataclasses.replace(base, seed=seed)
+            order = SIDES[i % 2:] + SIDES[:i % 2]  # rotate who goes first
+            for side in order:
+                l0 = load_1min()
+                r = ours_train(cfg, target, shim) if side == "ours" else plain_train(cfg, target)
+                r.update(seed=seed, load_1min_before=l0, load_1min_after=load_1min())
+                runs[key][side].append(r)
+                log(f"  seed {seed} {side:5s}: {r['frames']} frames in {r['wall_s']:6.1f} s = {r['sps']:6.0f} SPS "
+                    f"({r['sps_excl_eval']:.0f} excl. eval), final eval {fmt(r['final_eval_return'], '.1f')}"
+                    + (f", {target:g} at {fmt(r['frames_to_target'])} frames / {fmt(r['wall_s_to_target'], '.1f')} s"
+                       if target is not None else ""))
+    load_end = loadavg()
+    total_s = perf() - t_start
+
+    summary, ratios = {}, {}
+    for key, cfg in cfgs.items():
+        summary[key], ratios[key] = aggregate(runs[key])
+        print_tables(key, cfg, runs[key], ratios[key], args)
+    print()
+    if shim["used"]:
+        print("Note: ours ran with the benchmark's ClipTransform shim (envs/gym_envs.make_env passes vector action "
+              "bounds, which TorchRL's ClipTransform rejects; see the module docstring).")
+    print(f"loadavg at start {load_start}, at end {load_end} ({os.cpu_count()} CPUs); {total_s:.0f} s in all")
+
+    out = dict(
+        settings=dict(configs={k: dataclasses.asdict(c) for k, c in cfgs.items()}, seeds=seeds, source=source,
+                      target=args.target, quick=args.quick, clip_shim_used=shim["used"],
+                      loadavg_start=load_start, loadavg_end=load_end, total_s=total_s,
+                      torch_threads=torch.get_num_threads(), torch=torch.__version__, gymnasium=gym.__version__,
+                      python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
+        labels=LABELS, runs=runs, summary=summary, ratios=ratios)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False, default=str) + "\n")
+    print(f"\nwrote {args.out}")
+    return out
+
+
+if __name__ == "__main__":
+    main()
