@@ -14,21 +14,20 @@ learning from clipped rewards.
 from __future__ import annotations
 
 import os
-import warnings
 
 import gymnasium as gym
 import numpy as np
 import torch
-from torchrl.envs import (CatFrames, ClipTransform, Compose, DoubleToFloat, GymWrapper, ObservationNorm, RenameTransform,
-                          RewardClipping, RewardSum, Transform, TransformedEnv, UnsqueezeTransform, VecNormV2)
+from torchrl.envs import (CatFrames, Compose, DoubleToFloat, GymWrapper, RenameTransform, RewardClipping, RewardSum,
+                          Transform, TransformedEnv, UnsqueezeTransform)
 from torchrl.envs.libs.gym import default_info_dict_reader
 from torchrl.data import Unbounded
 
+from envs.obs_norm import RunningObsNorm
 from recipes.common.errors import ConfigError
 
 if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
-warnings.filterwarnings("ignore", message="Support of VecNormV2 for containers with non-empty batch-size")
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
 ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
@@ -133,11 +132,9 @@ def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, stick
     else:
         if base.observation_spec["observation"].dtype == torch.float64:
             transforms.append(DoubleToFloat())  # MuJoCo observations are float64
-        if obs_norm:
-            # the eval env starts as the identity; sync_obs_norm copies the training statistics in before evaluating
-            transforms.append(VecNormV2(in_keys=["observation"], decay=1.0, reduce_batch_dims=True) if train else ObservationNorm(
-                loc=torch.zeros(()), scale=torch.ones(()), in_keys=["observation"], standard_normal=True))
-            transforms.append(ClipTransform(in_keys=["observation"], low=-10.0, high=10.0))
+        if obs_norm:  # the eval env's copy is frozen; sync_obs_norm gives it the training statistics
+            dim = int(base.observation_spec["observation"].shape[-1])
+            transforms.append(RunningObsNorm(dim, clip=10.0, frozen=not train))
     space = base.action_spec.space
     if hasattr(space, "low"):  # Box actions: clip what the env receives, keep what the policy sampled
         transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
@@ -155,11 +152,9 @@ def find_transform(env, cls):
 @torch.no_grad()
 def sync_obs_norm(train_env, eval_env) -> None:
     """Gives ``eval_env`` the training env's current observation statistics, frozen (no-op without obs_norm)."""
-    live, frozen = find_transform(train_env, VecNormV2), find_transform(eval_env, ObservationNorm)
-    if live is None or frozen is None:
-        return
-    norm = live.to_observation_norm()
-    frozen.loc, frozen.scale = norm.loc.clone(), norm.scale.clone()
+    live, frozen = find_transform(train_env, RunningObsNorm), find_transform(eval_env, RunningObsNorm)
+    if live is not None and frozen is not None:
+        frozen.load_state_dict(live.state_dict())
 
 
 def vector_env(env) -> gym.vector.SyncVectorEnv:

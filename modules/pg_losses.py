@@ -82,3 +82,38 @@ class EpisodeBatcher:
             complete.append(seg[:cut])
             self.pending[i] = seg[cut:] if cut < seg.shape[0] else None
         return torch.cat(complete, 0) if complete else None
+
+
+class ReturnScaler(nn.Module):
+    """r_t / std(G) with G the running discounted return of each env (G ← γ G + r_t, reset at episode ends),
+    as gymnasium's NormalizeReward: rewards keep their sign and mean, returns get a unit scale (MuJoCo PPO)."""
+
+    def __init__(self, gamma: float):
+        super().__init__()
+        self.gamma = gamma
+        self.g = torch.zeros(0)  # not checkpointed: episodes restart right after every checkpoint
+        self.register_buffer("mean", torch.zeros((), dtype=torch.float64))
+        self.register_buffer("var", torch.ones((), dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+
+    def clear(self) -> None:
+        """New episodes in every env: the running returns restart at 0."""
+        self.g = torch.zeros(0)
+
+    @torch.no_grad()
+    def forward(self, reward: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+        """``reward``, ``done``: [N, T, 1] (env, time); returns the scaled rewards."""
+        if self.g.shape != reward.shape[:1]:
+            self.g = torch.zeros(reward.shape[0])
+        returns = []
+        for t in range(reward.shape[1]):
+            self.g = self.gamma * self.g + reward[:, t, 0]
+            returns.append(self.g.clone())
+            self.g = self.g * (~done[:, t, 0])
+        x = torch.stack(returns).to(torch.float64).reshape(-1)
+        n, total = x.numel(), self.count + x.numel()
+        delta = x.mean() - self.mean
+        self.var.copy_((self.var * self.count + x.var(unbiased=False) * n + delta ** 2 * self.count * n / total) / total)
+        self.mean += delta * n / total
+        self.count.copy_(total)
+        return reward / torch.sqrt(self.var + 1e-8).to(reward.dtype)

@@ -43,15 +43,16 @@ BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="ta
                        eval_sample=True)
 # CPU settings for MuJoCo (2048 frames per batch, 10 epochs of 64-frame minibatches, as common PPO baselines)
 CPU_MUJOCO = dict(num_envs=8, rollout_len=256, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
-                  entropy_coef=0.0, clip_epsilon=0.2, clip_epsilon_end=0.2, total_frames=1_000_000,
-                  eval_every=50_000)
+                  entropy_coef=0.0, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True, lr_anneal=True,
+                  total_frames=1_000_000, eval_every=50_000)
 
 
 @dataclass
 class Config(PGConfig):
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: CPU settings (CartPole-sized, or CPU_MUJOCO for MuJoCo tasks); book: the book's settings for the env
-    (classic, Atari or continuous), each for every option left at its default"""
+    """cpu: CPU settings (on MuJoCo tasks: 8 envs × 256 steps, 10 epochs of 64-frame minibatches, lr 3e-4 annealed,
+    ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for the env (classic, Atari or continuous); each for every option left
+    at its default"""
     clip_epsilon: float = 0.2
     """ε of the clipped objective at the start"""
     clip_epsilon_end: float = 0.05

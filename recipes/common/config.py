@@ -81,6 +81,17 @@ def resolved(cfg) -> dict:
 
 
 # --- CLI ---------------------------------------------------------------------------------------
+def given_options(argv: list[str], config_cls) -> frozenset[str]:
+    """Field names set on the command line: ``--total-frames 5`` and ``--no-replay`` give total_frames, replay."""
+    fields = {f.name for f in dataclasses.fields(config_cls)}
+    names = set()
+    for token in argv:
+        if token.startswith("--"):
+            name = token[2:].split("=", 1)[0].replace("-", "_")
+            names.add(name[3:] if name not in fields and name.startswith("no_") else name)
+    return frozenset(names & fields)
+
+
 def main(config_cls: type[C], train: Callable[[C], object], description: str | None = None) -> None:
     """``python -m recipes.<name>``: parse flags into ``config_cls``, run ``train``; user errors exit 2."""
     import torch
@@ -88,6 +99,7 @@ def main(config_cls: type[C], train: Callable[[C], object], description: str | N
 
     torch.set_num_threads(1)  # more threads make small-tensor work slower on this kind of machine
     cfg = tyro.cli(config_cls, description=description)
+    cfg._given = given_options(sys.argv[1:], config_cls)  # presets leave these alone, even when equal to a default
     try:
         train(cfg)
     except ConfigError as e:

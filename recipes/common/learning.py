@@ -357,7 +357,11 @@ class Attributes:
 
 
 def apply_preset(cfg, values: dict):
-    """Sets ``values`` on every option still at its default (an option given on the command line wins)."""
+    """Sets ``values`` on every option still at its default and not given on the command line (an option given
+    there wins, even when it equals the default; from code, an option equal to its default counts as not given)."""
     defaults = {f.name: f.default for f in dataclasses.fields(cfg)}
-    changes = {k: v for k, v in values.items() if getattr(cfg, k) == defaults[k]}
-    return dataclasses.replace(cfg, **changes)
+    given = getattr(cfg, "_given", frozenset())
+    changes = {k: v for k, v in values.items() if k not in given and getattr(cfg, k) == defaults[k]}
+    new = dataclasses.replace(cfg, **changes)
+    new._given = given
+    return new

@@ -15,11 +15,11 @@ from typing import Literal
 import gymnasium as gym
 import torch
 from torchrl.collectors import Collector
-from torchrl.envs import VecNormV2
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.gym_envs import check_env_id, find_transform, is_atari, make_env, sync_obs_norm
-from modules.pg_losses import EpisodeBatcher
+from envs.obs_norm import RunningObsNorm
+from modules.pg_losses import EpisodeBatcher, ReturnScaler
 from modules.policies import make_actor_critic
 from recipes.common.config import check_int, check_positive, check_unit
 from recipes.common.errors import ConfigError
@@ -63,6 +63,10 @@ class PGConfig(LearningConfig):
     """clip the gradient norm (none: no clipping)"""
     obs_norm: Literal["auto", "on", "off"] = "auto"
     """normalise observations by running mean/std, clipped to ±10 (auto: on for MuJoCo tasks); evaluation uses the training statistics, frozen"""
+    reward_norm: bool = False
+    """scale rewards by the running std of the discounted return (as gymnasium's NormalizeReward; MuJoCo PPO)"""
+    lr_anneal: bool = False
+    """decay the learning rates linearly to 0 over total_frames"""
     eval_sample: bool = False
     """evaluate by sampling a ~ π(·|s) (default: deterministic, the most likely action or the Gaussian mean μ)"""
     sticky_actions: float = 0.0
@@ -171,12 +175,21 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
                 return actor(td)
 
     batcher = EpisodeBatcher() if episodes else None
+    scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
+    base_lrs = [group["lr"] for group in optim.param_groups]
+
+    def new_episodes():
+        for piece in (batcher, scaler):
+            if piece is not None:
+                piece.clear()
     with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30,
                  before_eval=lambda: sync_obs_norm(env, eval_env)) as tr:
-        tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, VecNormV2))
+        tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler)
         collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                               auto_register_policy_transforms=False)
-        for data in tr.batches(collector, on_new_episodes=batcher.clear if batcher else None):
+        for data in tr.batches(collector, on_new_episodes=new_episodes):
+            if scaler is not None:  # the learning reward; episode_reward (what we report) stays raw
+                data["next", "reward"] = scaler(data["next", "reward"], data["next", "done"])
             if batcher is not None:
                 data = batcher.add(data)  # whole episodes only; the rest waits for the next batch
                 if data is None:
@@ -185,6 +198,9 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
                 data["next", "end_of_life"] = data["next", "done"] | data["next", "life_lost"]
             if before_update is not None:
                 before_update(cfg, loss_module, tr.frames)
+            if cfg.lr_anneal:
+                for group, lr in zip(optim.param_groups, base_lrs):
+                    group["lr"] = lr * max(0.0, 1.0 - tr.frames / cfg.total_frames)
             with torch.no_grad():
                 estimate(cfg, data, loss_module)  # A_t and the value targets, from the data as collected
                 if cfg.normalize_advantage:

@@ -38,13 +38,13 @@ def number(cell: str) -> float:
 
 def test_quick_prints_tables_with_finite_numbers(tmp_path, capsys):
     patched = [(learning.Trainer, n) for n in ("batches", "_evaluate", "save", "plot")] + [
-        (ppo, "estimate"), (gym.vector.SyncVectorEnv, "step"), (gym_envs, "ClipTransform")]
+        (gym.vector.SyncVectorEnv, "step")]
     before = [getattr(obj, name) for obj, name in patched]
     out = tmp_path / "ppo_speed.json"
     result = ppo_speed.main(["--quick", "--out", str(out)])
     printed = capsys.readouterr().out
     assert json.loads(out.read_text()) == json.loads(json.dumps(result, default=str))
-    assert [getattr(obj, name) for obj, name in patched] == before  # the timers and the shim are removed again
+    assert [getattr(obj, name) for obj, name in patched] == before  # the timers are removed again
 
     lines = printed.splitlines()
     labels = [result["labels"][s] for s in ppo_speed.SIDES]
@@ -74,6 +74,7 @@ def test_quick_prints_tables_with_finite_numbers(tmp_path, capsys):
             assert all(math.isfinite(r) for _, r in run["eval_history"])
             assert math.isfinite(run["sps"]) and run["sps"] > 0
             assert all(t >= 0 for t in run["timers"].values())
+            assert all(run["timers"][k] > 0 for k in ("collect", "env_step", "gae", "update", "eval")), run["timers"]
             parts = sum(v for k, v in run["timers"].items() if k != "env_step")
             assert parts <= run["wall_s"] * 1.05 and run["timers"]["env_step"] <= run["timers"]["collect"]
             s = result["summary"][key][side]
@@ -101,3 +102,86 @@ def test_help_explains_every_option(capsys):
     for option in ("--envs", "--seeds", "--halfcheetah-seeds", "--first-seed", "--cartpole-frames",
                    "--halfcheetah-frames", "--target", "--quick", "--out"):
         assert option in text
+
+
+def test_refused_budget_is_a_usage_error():
+    with pytest.raises(SystemExit):
+        ppo_speed.parse_args(["--envs", "halfcheetah", "--halfcheetah-frames", str(ppo.Config().total_frames)])
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "HalfCheetah-v5"])
+def test_plain_gae_loss_and_gradients_equal_the_recipe_on_one_batch(env_id):
+    """Same weights, same collected batch: the plain GAE, PPO loss and gradients are TorchRL's (GAE, ClipPPOLoss),
+    also after Adam steps (ratio ≠ 1, the clip acting)."""
+    import torch
+    from torchrl.collectors import Collector
+
+    from modules.policies import make_actor_critic
+    from recipes.common import on_policy
+
+    torch.manual_seed(0)
+    cfg = ppo_speed.recipe_config(env_id, total_frames=100_352)
+    continuous = env_id.startswith("HalfCheetah")
+    env = gym_envs.make_env(env_id, num_envs=cfg.num_envs, seed=0, obs_norm=ppo_speed.obs_norm_on(cfg))
+    actor, value = make_actor_critic(env, hidden=cfg.hidden, activation=cfg.activation)
+    loss_module = ppo.make_loss(cfg, actor, value)
+    obs_dim, action_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]
+    pa = ppo_speed.PlainActor(obs_dim, action_dim, continuous, cfg.hidden, cfg.activation)
+    pc = ppo_speed.plain_mlp(obs_dim, cfg.hidden, cfg.activation, 1)
+    seq = actor.module[0].module  # Sequential(MLP torso, head)
+    with torch.no_grad():
+        for i in (0, 2):
+            pa.torso[i].weight.copy_(seq[0][i].weight)
+            pa.torso[i].bias.copy_(seq[0][i].bias)
+        head = seq[1].mu if continuous else seq[1]
+        pa.head.weight.copy_(head.weight)
+        pa.head.bias.copy_(head.bias)
+        if continuous:
+            pa.log_std.copy_(seq[1].log_std)
+    pc.load_state_dict(value.module.state_dict())
+    collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
+                          auto_register_policy_transforms=False)
+    data = next(iter(collector))
+    collector.shutdown()
+    with torch.no_grad():
+        ppo.estimate(cfg, data, loss_module)
+        def t(x):  # [N, T, (1)] → [T, N]
+            return (x.squeeze(-1) if x.shape[-1] == 1 else x).transpose(0, 1)
+        v, nv = pc(t(data["observation"])).squeeze(-1), pc(t(data["next", "observation"])).squeeze(-1)
+        adv = ppo_speed.gae(cfg, t(data["next", "reward"]), v, nv, t(data["next", "terminated"]).float(),
+                            t(data["next", "done"]).float())
+        assert torch.allclose(adv, t(data["advantage"]), atol=1e-5)
+        assert torch.allclose(adv + v, t(data["value_target"]), atol=1e-5)
+        data["advantage"] = on_policy.normalize(data["advantage"])
+    flat = data.reshape(-1)
+    ours_opt = on_policy.make_optimizer(cfg, actor, value)
+    plain_opt = on_policy.make_optimizer(cfg, pa, pc)
+    ours_params = [p for g in ours_opt.param_groups for p in g["params"]]
+    plain_params = {id(p): p for g in plain_opt.param_groups for p in g["params"]}
+    eps = 0.002  # small, so that the clip acts after the first Adam step
+    loss_module.clip_epsilon.fill_(eps)
+    for _ in range(3):
+        mb = flat[torch.randperm(flat.shape[0])[:cfg.minibatch_size]]
+        losses = loss_module(mb)
+        ours_loss = sum(x for k, x in losses.items() if k.startswith("loss_"))
+        act = mb["action"] if continuous else mb["action"].long().argmax(-1)
+        dist = pa.dist(mb["observation"])
+        ratio = (pa.log_prob(dist, act) - mb["action_log_prob"]).exp()
+        a = mb["advantage"].squeeze(-1)
+        plain_loss = -torch.min(ratio * a, ratio.clamp(1 - eps, 1 + eps) * a).mean() + cfg.value_coef * (
+            pc(mb["observation"]).squeeze(-1) - mb["value_target"].squeeze(-1)).pow(2).mean()
+        if cfg.entropy_coef > 0:
+            plain_loss = plain_loss - cfg.entropy_coef * pa.entropy(dist).mean()
+        assert torch.allclose(ours_loss, plain_loss, rtol=1e-5, atol=1e-6)
+        for opt, loss in ((ours_opt, ours_loss), (plain_opt, plain_loss)):
+            opt.zero_grad()
+            loss.backward()
+        ours_grads = [p.grad for p in ours_params]
+        plain_grads = [p.grad for p in (*pa.torso.parameters(), *([pa.log_std] if continuous else []),
+                                        *pa.head.parameters(), *pc.parameters())]
+        assert len(plain_grads) == len(plain_params) == len(ours_grads)
+        for g_ours, g_plain in zip(ours_grads, plain_grads):
+            assert torch.allclose(g_ours, g_plain, rtol=1e-4, atol=1e-6)
+        ours_opt.step()
+        plain_opt.step()
+    assert (ratio.detach().sub(1).abs() > eps).any()  # the last minibatch was off-policy, some ratios clipped

@@ -144,11 +144,12 @@ def test_preset_book(recipe, env, expected, monkeypatch, capsys, tmp_path):
 def test_ppo_cpu_settings_for_mujoco(monkeypatch, capsys, tmp_path):
     monkeypatch.setattr(on_policy, "Collector", stop_at_collector)
     with pytest.raises(Stop):
-        run_main("ppo", ["--env", "HalfCheetah-v5", "--epochs", "3", "--run-dir", str(tmp_path / "r"), "--logger",
-                         "none", "--quiet"], monkeypatch, capsys)
+        run_main("ppo", ["--env", "HalfCheetah-v5", "--epochs", "3", "--total-frames", "200000", "--no-shared",
+                         "--run-dir", str(tmp_path / "r"), "--logger", "none", "--quiet"], monkeypatch, capsys)
     cfg = config_of(tmp_path / "r")
     assert cfg["epochs"] == 3 and cfg["rollout_len"] == ppo.CPU_MUJOCO["rollout_len"]
-    assert cfg["total_frames"] == 1_000_000
+    assert cfg["total_frames"] == 200_000  # given, though equal to the default: kept
+    assert cfg["eval_every"] == ppo.CPU_MUJOCO["eval_every"]
 
 
 # --- resume ------------------------------------------------------------------------------------------
@@ -171,7 +172,8 @@ def crash_in_batch(k: int, then=None):
 
 RESUME = {
     "reinforce": (reinforce, dict(episodes=True, critic=False), None, {}),
-    "ppo_mujoco": (ppo, {}, ppo.set_clip, dict(env="InvertedPendulum-v5", epochs=2, minibatch_size=32)),
+    "ppo_mujoco": (ppo, {}, ppo.set_clip, dict(env="InvertedPendulum-v5", epochs=2, minibatch_size=32,
+                                                        reward_norm=True, lr_anneal=True)),
 }
 
 
@@ -200,5 +202,7 @@ def test_crash_then_resume_equals_the_uninterrupted_run(name, tmp_path):
     for k in sa["loss"]:
         assert torch.equal(sa["loss"][k], sb["loss"][k]), k
     assert sa["trainer"]["train_returns"] == sb["trainer"]["train_returns"]
-    if "obs_norm" in sa:
-        assert str(sa["obs_norm"]) == str(sb["obs_norm"])
+    if "obs_norm" in sa:  # running mean, var and count of the observations
+        assert sa["obs_norm"].keys() == sb["obs_norm"].keys() and "mean" in sa["obs_norm"]
+        for k in sa["obs_norm"]:
+            assert torch.equal(sa["obs_norm"][k], sb["obs_norm"][k]), k

@@ -161,22 +161,50 @@ def test_episode_batcher_joins_episodes_across_batches():
 
 
 def test_evaluation_uses_the_training_observation_statistics_frozen():
-    from torchrl.envs import ObservationNorm, VecNormV2
+    from envs.obs_norm import RunningObsNorm
 
     train_env = make_env("InvertedPendulum-v5", num_envs=2, seed=0, obs_norm=True)
     eval_env = make_env("InvertedPendulum-v5", num_envs=2, seed=1, obs_norm=True, train=False)
     train_env.rollout(50, break_when_any_done=False)
     sync_obs_norm(train_env, eval_env)
-    live, frozen = find_transform(train_env, VecNormV2), find_transform(eval_env, ObservationNorm)
-    expected = live.to_observation_norm()
-    torch.testing.assert_close(frozen.loc, expected.loc)
-    torch.testing.assert_close(frozen.scale, expected.scale)
-    loc = frozen.loc.clone()
+    live, frozen = find_transform(train_env, RunningObsNorm), find_transform(eval_env, RunningObsNorm)
+    for k in ("mean", "var", "count"):
+        torch.testing.assert_close(getattr(frozen, k), getattr(live, k))
+    mean = frozen.mean.clone()
     eval_env.rollout(50, break_when_any_done=False)  # evaluating does not move the statistics
-    torch.testing.assert_close(frozen.loc, loc)
+    torch.testing.assert_close(frozen.mean, mean)
     train_env.rollout(50, break_when_any_done=False)  # training moves them; the eval env waits for the next sync
-    assert not torch.equal(live.to_observation_norm().loc, loc)
-    torch.testing.assert_close(frozen.loc, loc)
+    assert not torch.equal(live.mean, mean)
+    torch.testing.assert_close(frozen.mean, mean)
+
+
+def test_running_obs_norm_counts_each_observation_once():
+    """Every step's new observations, plus the reset observations of only the envs that reset; the statistics
+    equal those of all the raw observations (float64)."""
+    from envs.obs_norm import RunningObsNorm
+    from torchrl.collectors import Collector
+
+    env = make_env("InvertedPendulum-v5", num_envs=3, seed=0, obs_norm=True)
+    norm = find_transform(env, RunningObsNorm)
+    raw = []
+    original = norm.update
+
+    def recording_update(x):
+        raw.append(x.reshape(-1, 4).to(torch.float64).clone())
+        original(x)
+
+    norm.update = recording_update
+    collector = Collector(env, None, frames_per_batch=300, total_frames=300, auto_register_policy_transforms=False)
+    data = next(iter(collector))
+    resets = int(data["next", "done"].sum())
+    assert resets > 3  # episodes end at different times in the 3 envs
+    seen = torch.cat(raw)
+    assert seen.shape[0] == 3 + 300 + resets  # the first reset, every step, each env's own resets
+    assert float(norm.count) == pytest.approx(seen.shape[0] + 1e-4)
+    torch.testing.assert_close(norm.mean, seen.mean(0), rtol=1e-3, atol=1e-6)
+    torch.testing.assert_close(norm.var, seen.var(0, unbiased=False), rtol=1e-3, atol=1e-6)
+    z = norm.normalize(seen[:5].float())
+    torch.testing.assert_close(z, ((seen[:5] - norm.mean) / (norm.var + 1e-8).sqrt()).float().clamp(-10, 10))
 
 
 def test_continuous_actions_are_clipped_for_the_env_only():
@@ -187,3 +215,20 @@ def test_continuous_actions_are_clipped_for_the_env_only():
     assert out["action"][0].tolist() == pytest.approx([5.0, -5.0, 0.5, 0.0, 2.0, -0.3])  # the sample, for log π
     ctrl = env.base_env._env.envs[0].unwrapped.data.ctrl.tolist()
     assert ctrl == pytest.approx([1.0, -1.0, 0.5, 0.0, 1.0, -0.3])  # what the simulator got
+
+
+def test_return_scaler_divides_rewards_by_the_std_of_the_running_return():
+    from modules.pg_losses import ReturnScaler
+
+    torch.manual_seed(4)
+    reward = torch.rand(3, 50, 1) * 10
+    done = torch.zeros(3, 50, 1, dtype=torch.bool)
+    done[1, 20] = True  # env 1's return restarts after step 20
+    scaled = ReturnScaler(0.9)(reward, done)
+    g, returns = torch.zeros(3), []
+    for t in range(50):
+        g = 0.9 * g + reward[:, t, 0]
+        returns.append(g.clone())
+        g = g * (~done[:, t, 0])
+    std = torch.stack(returns).reshape(-1).double().var(unbiased=False).sqrt()
+    torch.testing.assert_close(scaled, reward / std.float(), rtol=1e-3, atol=1e-5)

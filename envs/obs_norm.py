@@ -1,0 +1,62 @@
+"""Observation normalisation for batched envs (book ch 10: gymnasium's NormalizeObservation, then clip ±10).
+
+    norm = RunningObsNorm(obs_dim)                    # training env: updates mean/var with every new observation
+    frozen = RunningObsNorm(obs_dim, frozen=True)     # evaluation env: normalises, never updates
+    frozen.load_state_dict(norm.state_dict())         # the training statistics, as they are now
+
+TorchRL's VecNormV2 is marked experimental for batched envs, and on a partial reset it updates its statistics
+with the whole batch again, counting the envs that did not reset twice. This transform counts each
+observation once: every step's new observations, and at a reset only those of the envs that were reset.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.envs import Transform
+
+
+class RunningObsNorm(Transform):
+    """(o − mean) / sqrt(var + 1e-8), clipped to ±clip, with mean and var over all observations seen so far."""
+
+    def __init__(self, obs_dim: int, *, key: str = "observation", clip: float = 10.0, frozen: bool = False):
+        super().__init__(in_keys=[key], out_keys=[key])
+        self.key, self.clip, self.frozen = key, clip, frozen
+        self.register_buffer("mean", torch.zeros(obs_dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(obs_dim, dtype=torch.float64))
+        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))  # as gymnasium's RunningMeanStd
+
+    @torch.no_grad()
+    def update(self, x: torch.Tensor) -> None:
+        """Merges a batch [B, D] into the running mean/var (parallel variance formula)."""
+        if self.frozen or x.numel() == 0:
+            return
+        x = x.reshape(-1, self.mean.numel()).to(torch.float64)
+        n = x.shape[0]
+        batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
+        total = self.count + n
+        delta = batch_mean - self.mean
+        m2 = self.var * self.count + batch_var * n + delta.pow(2) * self.count * n / total
+        self.mean += delta * n / total
+        self.var.copy_(m2 / total)
+        self.count.copy_(total)
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + 1e-8)
+        return z.clamp(-self.clip, self.clip)
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        obs = next_tensordict.get(self.key)
+        self.update(obs)
+        next_tensordict.set(self.key, self.normalize(obs))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        obs = tensordict_reset.get(self.key)
+        mask = tensordict.get("_reset", None) if tensordict is not None else None
+        self.update(obs if mask is None else obs[mask.reshape(obs.shape[:-1])])  # only the envs that reset
+        tensordict_reset.set(self.key, self.normalize(obs))
+        return tensordict_reset
+
+    def _call(self, tensordict: TensorDictBase) -> TensorDictBase:  # outside an env (e.g. a stored batch)
+        return tensordict.set(self.key, self.normalize(tensordict.get(self.key)))
