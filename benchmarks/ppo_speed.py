@@ -1,21 +1,22 @@
 """PPO on CartPole-v1 and HalfCheetah-v5: our TorchRL recipe (recipes/ppo.py) against a plain PyTorch + gymnasium
 PPO loop with the same hyperparameters.
 
-    cd /work/main && .venv/bin/python -m benchmarks.ppo_speed           # CartPole 3 seeds (recipe budget), HalfCheetah 100k, 1 seed
-    .venv/bin/python -m benchmarks.ppo_speed --envs cartpole --seeds 5  # CartPole only, 5 seeds
-    .venv/bin/python -m benchmarks.ppo_speed --envs halfcheetah --halfcheetah-frames 200192  # (200000 is refused, see --help)
-    .venv/bin/python -m benchmarks.ppo_speed --quick                    # smoke check, 2 batches per run, < 60 s
+    cd /work/main && .venv/bin/python -m benchmarks.ppo_speed    # CartPole 3 seeds × 200k, HalfCheetah 1 × 100k (~8 min)
+    .venv/bin/python -m benchmarks.ppo_speed --envs cartpole --seeds 5            # CartPole only, 5 seeds
+    .venv/bin/python -m benchmarks.ppo_speed --envs halfcheetah --halfcheetah-frames 200192   # (not 200000: --help)
+    .venv/bin/python -m benchmarks.ppo_speed --quick             # smoke check, 2 batches per run, ~10 s
 
 Sides, each run once per seed, one after the other (interleaved, the order rotating with the seed, so a change in
 the machine's load hits both alike):
 
 * ours: ``recipes.ppo.train(ppo.Config(...))``: a TorchRL ``Collector`` over a ``GymWrapper``'d gymnasium
-  ``SyncVectorEnv`` (envs/gym_envs.py: ``RewardSum``; MuJoCo: ``DoubleToFloat``, ``VecNormV2`` + ``ClipTransform``
-  ±10, actions clipped to the Box on their way in), ``ProbabilisticActor`` / ``ValueOperator`` MLPs
+  ``SyncVectorEnv`` (envs/gym_envs.py: ``RewardSum``; MuJoCo: ``DoubleToFloat``, ``RunningObsNorm`` (clip ±10),
+  ``ClipAction`` on the way into the env), ``ProbabilisticActor`` / ``ValueOperator`` MLPs
   (modules/policies.py), TorchRL's ``GAE`` and ``ClipPPOLoss``, and the shared on-policy loop and Trainer
   (recipes/common/on_policy.py, learning.py: evaluation, a checkpoint every 50k frames and at the end, the
-  learning-curve plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer methods,
-  ``ppo.estimate`` and ``SyncVectorEnv.step`` (timers only) to split that time and stamp each evaluation.
+  learning-curve plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer methods and
+  ``SyncVectorEnv.step``, and passes ``ppo.estimate`` wrapped (timers only), to split that time and stamp each
+  evaluation.
 * plain: the same algorithm in plain PyTorch + gymnasium, written here: a ``SyncVectorEnv`` of ``num_envs`` envs
   with SAME_STEP autoreset (the true s' of a finished episode from ``info["final_obs"]``: a terminated step does
   not bootstrap, a truncated one does); the same networks (separate tanh MLPs, PyTorch's default init,
@@ -25,11 +26,10 @@ the machine's load hits both alike):
   (``on_policy.normalize``); ``epochs`` passes of random minibatches (the last partial one dropped); loss =
   clipped surrogate + ``value_coef``·MSE + entropy bonus; the recipe's optimiser (``on_policy.make_optimizer``:
   Adam, fused, π and V param groups); grad-norm clip over all parameters; ε from ``ppo.clip_epsilon`` at the
-  frames before each batch. MuJoCo observation normalisation reproduces VecNormV2(decay=1, reduce_batch_dims)
-  + clip ±10 step for step: the statistics (count, mean, mean of squares, in float32) take each step's batch of
-  true next observations, and, when any env finished, the batch after the reset again (VecNormV2 normalises
-  the whole reset batch: the reset envs' first observations and the other envs' current ones once more; checked
-  against TorchRL to 4 digits); scale = sqrt(E[x²] − mean²) clamped at 1e-4. The evaluation protocol is the
+  frames before each batch. MuJoCo observation normalisation is envs/obs_norm.py's, written again here:
+  running mean/var (float64) over each step's true next observations and the first observations of the envs
+  that reset, then clip ±10; with the MuJoCo CPU settings, rewards are divided by the running std of each env's
+  discounted return (updated with the batch's returns first), and the learning rates decay linearly to 0. The evaluation protocol is the
   recipe's: every ``eval_every`` frames and at the end, the first episode of each of ``eval_episodes`` separate
   envs, deterministic (argmax / Gaussian mean), observations normalised by the training statistics, frozen.
   Not reproduced: ours restarts the training episodes after each checkpoint (for exact resume), and writes
@@ -46,12 +46,6 @@ wall time is taken when that evaluation ends), the best and final evaluation ret
 evaluation and training returns. A second table splits each side's wall time: collection (of which
 gymnasium's ``SyncVectorEnv.step``), GAE, gradient updates, evaluation, checkpoint + plot (ours), the rest.
 torch uses one thread. Results: tables on stdout and ``benchmarks/out/ppo_speed.json``.
-
-HalfCheetah note: at the commit this was written against, ``envs/gym_envs.make_env`` fails for every Box action
-space (it passes the per-dimension bounds as vectors to TorchRL's ``ClipTransform``, which takes scalars only).
-While ours runs, the benchmark therefore wraps ``gym_envs.ClipTransform`` so that bounds equal in every
-dimension (HalfCheetah: ±1) are passed as scalars, the same clip; it refuses other bounds. Whether it was needed
-is printed and recorded (``settings.clip_shim_used``); once the recipe is fixed the wrapper does nothing.
 """
 
 from __future__ import annotations
@@ -75,7 +69,6 @@ import numpy as np
 import torch
 from torch import nn
 
-from envs import gym_envs
 from recipes import ppo
 from recipes.common import learning, on_policy
 
@@ -210,23 +203,27 @@ class PlainActor(nn.Module):
 
 
 class RunningObsNorm:
-    """VecNormV2(decay=1.0, reduce_batch_dims=True, eps=1e-4) followed by a clip to ±clip, on plain tensors."""
+    """Running mean/var over every observation (each counted once; count starts at 1e-4, float64, as gymnasium's
+    RunningMeanStd), then (x − mean) / sqrt(var + 1e-8) clipped to ±clip: what envs/obs_norm.py computes."""
 
-    def __init__(self, dim: int, eps: float = 1e-4, clip: float = 10.0):
-        self.count, self.eps, self.clip = 0, eps, clip
-        self.mean = torch.zeros(dim)
-        self.mean_sq = torch.zeros(dim)
+    def __init__(self, dim: int, clip: float = 10.0):
+        self.count, self.clip = 1e-4, clip
+        self.mean = torch.zeros(dim, dtype=torch.float64)
+        self.var = torch.ones(dim, dtype=torch.float64)
 
     def update(self, x: torch.Tensor) -> None:
-        """One batch [N, dim]: mean and mean of squares move towards the batch's by N / count."""
+        x = x.to(torch.float64)
         n = x.shape[0]
-        self.count += n
-        w = n / self.count
-        self.mean.lerp_(x.mean(0), w)
-        self.mean_sq.lerp_(x.pow(2).mean(0), w)
+        if n == 0:
+            return
+        total = self.count + n
+        delta = x.mean(0) - self.mean
+        self.var = (self.var * self.count + x.var(0, unbiased=False) * n + delta.pow(2) * self.count * n / total) / total
+        self.mean = self.mean + delta * n / total
+        self.count = total
 
     def loc_scale(self) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.mean.clone(), (self.mean_sq - self.mean.pow(2)).sqrt().clamp_min(self.eps)
+        return self.mean.float(), (self.var + 1e-8).sqrt().float()
 
     def __call__(self, x: torch.Tensor, loc_scale=None) -> torch.Tensor:
         loc, scale = loc_scale if loc_scale is not None else self.loc_scale()
@@ -265,7 +262,8 @@ class TimedStep:
 
 
 @torch.no_grad()
-def plain_evaluate(actor: PlainActor, envs, seed: int, norm: RunningObsNorm | None, bounds, timers: dict) -> list[float]:
+def plain_evaluate(actor: PlainActor, envs, seed: int, norm: RunningObsNorm | None, bounds,
+                   timers: dict) -> list[float]:
     """Return of the first episode of each env, deterministic, observation statistics frozen (recipe's evaluate)."""
     n = envs.num_envs
     frozen = norm.loc_scale() if norm is not None else None
@@ -290,7 +288,8 @@ def plain_evaluate(actor: PlainActor, envs, seed: int, norm: RunningObsNorm | No
 
 
 def gae(cfg: ppo.Config, reward, value, next_value, terminated, done) -> torch.Tensor:
-    """A_t over a [T, N] rollout: δ_t = r_t + γ (1 − terminated_t) V(s'_t) − V(s_t), A_t = δ_t + γλ (1 − done_t) A_{t+1}."""
+    """A_t over a [T, N] rollout (time first):
+    δ_t = r_t + γ (1 − terminated_t) V(s'_t) − V(s_t),  A_t = δ_t + γλ (1 − done_t) A_{t+1}."""
     T = reward.shape[0]
     adv = torch.zeros_like(reward)
     delta = reward + cfg.gamma * (1.0 - terminated) * next_value - value
@@ -322,6 +321,10 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
     optim = on_policy.make_optimizer(cfg, actor, critic)  # the recipe's optimiser: fused Adam, π and V groups
     params = [p for group in optim.param_groups for p in group["params"]]
     norm = RunningObsNorm(obs_dim) if obs_norm_on(cfg) else None
+    base_lrs = [group["lr"] for group in optim.param_groups]
+    scale_rewards = cfg.reward_norm
+    g, g_buf = torch.zeros(cfg.num_envs), torch.zeros(cfg.rollout_len, cfg.num_envs)
+    g_mean, g_var, g_count = torch.tensor(0.0, dtype=torch.float64), torch.tensor(1.0, dtype=torch.float64), 1e-4
     N, T = cfg.num_envs, cfg.rollout_len
     B = N * T
     obs_buf = torch.zeros(T, N, obs_dim)
@@ -360,18 +363,29 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
                 term_buf[i] = torch.from_numpy(terminated.astype(np.float32))
                 done_buf[i] = torch.from_numpy(done.astype(np.float32))
                 episode_return += reward
+                if scale_rewards:  # running discounted return of each env, for the reward scale
+                    g = cfg.gamma * g + rew_buf[i]
+                    g_buf[i] = g
+                    g = g * (1.0 - done_buf[i])
                 if done.any():
                     finished_returns += episode_return[done].tolist()
                     episode_return[done] = 0.0
                     reset_obs = as_obs(raw)
-                    if norm is not None:  # VecNormV2 takes the whole batch after a reset once more
-                        norm.update(reset_obs)
+                    mask = torch.from_numpy(done)
+                    if norm is not None:  # only the first observations of the envs that reset
+                        norm.update(reset_obs[mask])
                         reset_obs = norm(reset_obs)
                     obs = nxt.clone()
-                    mask = torch.from_numpy(done)
                     obs[mask] = reset_obs[mask]
                 else:
                     obs = nxt
+        if scale_rewards:  # r / std(G), the statistics updated with this batch's returns first
+            x = g_buf.reshape(-1).to(torch.float64)
+            n, total = x.numel(), g_count + x.numel()
+            delta = x.mean() - g_mean
+            g_var = (g_var * g_count + x.var(unbiased=False) * n + delta ** 2 * g_count * n / total) / total
+            g_mean, g_count = g_mean + delta * n / total, total
+            rew_buf /= float((g_var + 1e-8).sqrt())
         timers["collect"] += perf() - t
         # ---- A_t by GAE under θ_old, normalised over the batch ----
         t = perf()
@@ -386,6 +400,9 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
             if cfg.normalize_advantage:
                 adv = on_policy.normalize(adv)
         eps = ppo.clip_epsilon(cfg, frames)
+        if cfg.lr_anneal:
+            for group, lr in zip(optim.param_groups, base_lrs):
+                group["lr"] = lr * max(0.0, 1.0 - frames / cfg.total_frames)
         b_obs, b_act, b_logp = obs_buf.reshape(B, obs_dim), act_buf.reshape(B, *act_buf.shape[2:]), logp_buf.reshape(B)
         b_adv, b_target = adv.reshape(B), target.reshape(B)
         size = cfg.minibatch_size if cfg.minibatch_size is not None and cfg.minibatch_size < B else B
@@ -436,11 +453,11 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
 # =====================================================================================================
 @contextmanager
 def instrumented(probe: dict):
-    """Times Trainer's collector generator vs the loop body, evaluations, checkpoints, plot; GAE; gymnasium steps."""
+    """Times Trainer's collector generator vs the loop body, evaluations, checkpoints, plot; gymnasium steps."""
     T = learning.Trainer
     V = gym.vector.SyncVectorEnv
     orig = dict(batches=T.batches, _evaluate=T._evaluate, save=T.save, plot=T.plot)
-    orig_estimate, orig_step = ppo.estimate, V.step
+    orig_step = V.step
     state = dict(in_gen=False, in_eval=False)
 
     def batches(self, collector, *args, **kwargs):
@@ -482,12 +499,6 @@ def instrumented(probe: dict):
         probe["plot"] += perf() - t
         return out
 
-    def estimate(cfg, data, loss):
-        t = perf()
-        out = orig_estimate(cfg, data, loss)
-        probe["gae"] += perf() - t
-        return out
-
     def step(self, actions):
         t = perf()
         out = orig_step(self, actions)
@@ -496,47 +507,35 @@ def instrumented(probe: dict):
         return out
 
     T.batches, T._evaluate, T.save, T.plot = batches, _evaluate, save, plot
-    ppo.estimate, V.step = estimate, step
+    V.step = step
     try:
         yield probe
     finally:
         for name, f in orig.items():
             setattr(T, name, f)
-        ppo.estimate, V.step = orig_estimate, orig_step
+        V.step = orig_step
 
 
-@contextmanager
-def clip_shim(used: dict):
-    """While ours runs: bounds equal in every dimension go to ``ClipTransform`` as scalars (see the docstring)."""
-    orig = gym_envs.ClipTransform
+def timed_estimate(probe: dict):
+    """``ppo.estimate`` (GAE under θ_old) with a timer; ``ppo.train`` takes it as its ``estimate``."""
 
-    def scalar(v):
-        if isinstance(v, (torch.Tensor, np.ndarray)) and torch.as_tensor(v).numel() > 1:
-            flat = torch.as_tensor(v).flatten()
-            if not bool((flat == flat[0]).all()):
-                raise ValueError(f"the benchmark's ClipTransform shim handles equal bounds only, got {v}")
-            used["used"] = True
-            return float(flat[0])
-        return v
+    def estimate(cfg, data, loss):
+        t = perf()
+        out = ppo.estimate(cfg, data, loss)
+        probe["gae"] += perf() - t
+        return out
 
-    def ClipTransform(*args, low=None, high=None, **kwargs):  # noqa: N802
-        return orig(*args, low=scalar(low), high=scalar(high), **kwargs)
-
-    gym_envs.ClipTransform = ClipTransform
-    try:
-        yield
-    finally:
-        gym_envs.ClipTransform = orig
+    return estimate
 
 
-def ours_train(cfg: ppo.Config, target_return: float | None, shim: dict) -> dict:
+def ours_train(cfg: ppo.Config, target_return: float | None) -> dict:
     probe = dict(generator=0.0, body=0.0, eval=0.0, checkpoint=0.0, checkpoint_in_gen=0.0, plot=0.0, gae=0.0,
                  env_step=0.0, stamps=[])
     with tempfile.TemporaryDirectory(prefix="ppo_speed_") as tmp:
         run_cfg = dataclasses.replace(cfg, run_dir=str(Path(tmp) / "run"), logger="none", quiet=True,
                                       stop_return=None)
-        with clip_shim(shim), instrumented(probe):
-            summary = ppo.train(run_cfg)
+        with instrumented(probe):
+            summary = ppo.train(run_cfg, estimate=timed_estimate(probe))
     if summary["frames"] < cfg.total_frames:
         raise RuntimeError(f"ours stopped at {summary['frames']} frames of {cfg.total_frames}")
     wall = float(summary["wall_time_s"])
@@ -739,7 +738,6 @@ def main(argv: list[str] | None = None) -> dict:
     load_start = loadavg()
     source = source_state()
     log(f"ppo_speed: recipe at {source['commit']}, modified: {source['modified']}; loadavg at start {load_start}")
-    shim = dict(used=False)
     t_start = perf()
     runs = {k: {s: [] for s in SIDES} for k in cfgs}
     for key, base in cfgs.items():
@@ -751,7 +749,7 @@ def main(argv: list[str] | None = None) -> dict:
             order = SIDES[i % 2:] + SIDES[:i % 2]  # rotate who goes first
             for side in order:
                 l0 = load_1min()
-                r = ours_train(cfg, target, shim) if side == "ours" else plain_train(cfg, target)
+                r = ours_train(cfg, target) if side == "ours" else plain_train(cfg, target)
                 r.update(seed=seed, load_1min_before=l0, load_1min_after=load_1min())
                 runs[key][side].append(r)
                 log(f"  seed {seed} {side:5s}: {r['frames']} frames in {r['wall_s']:6.1f} s = {r['sps']:6.0f} SPS "
@@ -766,14 +764,11 @@ def main(argv: list[str] | None = None) -> dict:
         summary[key], ratios[key] = aggregate(runs[key])
         print_tables(key, cfg, runs[key], ratios[key], args)
     print()
-    if shim["used"]:
-        print("Note: ours ran with the benchmark's ClipTransform shim (envs/gym_envs.make_env passes vector action "
-              "bounds, which TorchRL's ClipTransform rejects; see the module docstring).")
     print(f"loadavg at start {load_start}, at end {load_end} ({os.cpu_count()} CPUs); {total_s:.0f} s in all")
 
     out = dict(
         settings=dict(configs={k: dataclasses.asdict(c) for k, c in cfgs.items()}, seeds=seeds, source=source,
-                      target=args.target, quick=args.quick, clip_shim_used=shim["used"],
+                      target=args.target, quick=args.quick,
                       loadavg_start=load_start, loadavg_end=load_end, total_s=total_s,
                       torch_threads=torch.get_num_threads(), torch=torch.__version__, gymnasium=gym.__version__,
                       python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
