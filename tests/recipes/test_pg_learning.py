@@ -2,7 +2,7 @@
 and a trained policy's evaluation return agrees with its training return.
 
 CPU defaults of each recipe, seed 0, stopping at the first evaluation (10 deterministic episodes) whose mean
-return reaches the target. Measured (frames at the first evaluation >= target, evaluations every 10k frames):
+return reaches the target. Measured (frames at the first evaluation >= target, evaluations every 10k frames; 10,240 on InvertedPendulum):
     CartPole-v1, 475
         reinforce                 81k, 41k, 90k, 60k              (seeds 0-3)
         reinforce_baseline        60k, 50k, 201k, 71k, 100k, 81k  (seeds 0-5)
@@ -10,7 +10,7 @@ return reaches the target. Measured (frames at the first evaluation >= target, e
         ppo                       40k, 30k, 30k, 30k              (seeds 0-3)
     InvertedPendulum-v5, 900
         actor_critic_continuous   130k, 130k, 140k, 160k          (seeds 0-3)
-        ppo                       ≤ 51k, ≤ 51k, ≤ 51k             (seeds 0-2; first evaluation, at 51k, was 1000)
+        ppo                       20k, 20k, 20k                   (seeds 0-2; MuJoCo CPU settings)
 Budgets leave a margin of at least 1.5× over the slowest seed measured; each run takes 10-70 s on one core.
 """
 
@@ -19,7 +19,7 @@ import importlib
 import pytest
 
 CARTPOLE = {"reinforce": 300_000, "reinforce_baseline": 300_000, "actor_critic": 300_000, "ppo": 200_000}
-PENDULUM = {"actor_critic_continuous": 300_000, "ppo": 150_000}
+PENDULUM = {"actor_critic_continuous": 300_000, "ppo": 100_000}
 
 
 def run(recipe, quiet, **options):
