@@ -164,8 +164,8 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
     actor, value = make_actor_critic(env, hidden=cfg.hidden, activation=cfg.activation, shared=cfg.shared,
                                      critic=critic)  # π_θ(a|s), V_w(s)
     loss_module = make_loss(cfg, actor, value)
-    if atari:  # losing a life ends the episode for learning only; the score counts whole games
-        loss_module.set_keys(done="end_of_life", terminated="life_lost") if hasattr(loss_module, "set_keys") else None
+    if atari and hasattr(loss_module, "set_keys"):  # TorchRL losses: a lost life ends the episode for learning
+        loss_module.set_keys(done="end_of_life", terminated="life_lost")  # (only); the score counts whole games
     optim = make_optimizer(cfg, actor, value)
     params = [p for group in optim.param_groups for p in group["params"]]
     eval_policy = actor
