@@ -33,7 +33,8 @@ def test_smoke_on_cartpole(name, quiet, tmp_path):
         assert on_disk["updates"] == 8
 
 
-@pytest.mark.parametrize("mod", [actor_critic_continuous, ppo], ids=["actor_critic_continuous", "ppo"])
+@pytest.mark.parametrize("mod", [actor_critic, actor_critic_continuous, ppo],
+                         ids=["actor_critic", "actor_critic_continuous", "ppo"])
 def test_smoke_on_halfcheetah(mod, quiet, tmp_path):
     summary = mod.train(mod.Config(**dict(SMOKE, eval_episodes=1), env="HalfCheetah-v5", **quiet))
     assert summary["frames"] == 1024 and summary["final_eval_return"] == summary["final_eval_return"]
@@ -47,6 +48,15 @@ def test_smoke_on_pong(mod, quiet, tmp_path):
     summary = mod.train(mod.Config(env="ALE/Pong-v5", total_frames=64, eval_every=64, eval_episodes=1, num_envs=2,
                                    rollout_len=16, minibatch_size=16, **quiet))
     assert summary["frames"] == 64 and -21 <= summary["final_eval_return"] <= 21
+
+
+def test_eval_sample_evaluates_a_sampled_policy(quiet, tmp_path):
+    """Same seed and training: --eval-sample changes only how evaluation acts (a ~ π rather than the mode)."""
+    options = dict(SMOKE, total_frames=512, eval_every=512, eval_episodes=4)
+    greedy = ppo.train(ppo.Config(**options, **dict(quiet, run_dir=str(tmp_path / "g"))))
+    sampled = ppo.train(ppo.Config(**options, eval_sample=True, **dict(quiet, run_dir=str(tmp_path / "s"))))
+    assert greedy["updates"] == sampled["updates"] and greedy["final_train_return"] == sampled["final_train_return"]
+    assert greedy["final_eval_return"] != sampled["final_eval_return"]
 
 
 def test_save_video_on_mujoco(quiet, tmp_path):
