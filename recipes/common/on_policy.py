@@ -59,6 +59,8 @@ class PGConfig(LearningConfig):
     """c_V: weight of the value loss"""
     normalize_advantage: bool = True
     """standardise A_t over each batch (mean 0, std 1)"""
+    recompute_advantage: bool = False
+    """re-estimate A_t with the updated V before each epoch after the first (default: once per batch)"""
     max_grad_norm: float | None = 0.5
     """clip the gradient norm (none: no clipping)"""
     obs_norm: Literal["auto", "on", "off"] = "auto"
@@ -201,12 +203,13 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
             if cfg.lr_anneal:
                 for group, lr in zip(optim.param_groups, base_lrs):
                     group["lr"] = lr * max(0.0, 1.0 - tr.frames / cfg.total_frames)
-            with torch.no_grad():
-                estimate(cfg, data, loss_module)  # A_t and the value targets, from the data as collected
-                if cfg.normalize_advantage:
-                    data["advantage"] = normalize(data["advantage"])
-            flat = data.reshape(-1)
-            for _ in range(cfg.epochs):
+            for epoch in range(cfg.epochs):
+                if epoch == 0 or cfg.recompute_advantage:
+                    with torch.no_grad():
+                        estimate(cfg, data, loss_module)  # A_t and the value targets, with the current V
+                        if cfg.normalize_advantage:
+                            data["advantage"] = normalize(data["advantage"])
+                    flat = data.reshape(-1)
                 for batch in minibatches(flat, cfg.minibatch_size):
                     # ---- the update: θ ← θ − lr ∇θ loss(θ) on a minibatch ----------------------------
                     losses = loss_module(batch)

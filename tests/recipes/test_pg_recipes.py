@@ -216,3 +216,19 @@ def test_crash_then_resume_equals_the_uninterrupted_run(name, tmp_path):
         assert sa["obs_norm"].keys() == sb["obs_norm"].keys() and "mean" in sa["obs_norm"]
         for k in sa["obs_norm"]:
             assert torch.equal(sa["obs_norm"][k], sb["obs_norm"][k]), k
+
+
+def test_recompute_advantage_reestimates_before_every_epoch(quiet):
+    calls = []
+
+    def counting_estimate(cfg, data, loss):
+        calls.append(data.numel())
+        ppo.estimate(cfg, data, loss)
+
+    options = dict(SMOKE, total_frames=512, eval_every=512, epochs=3)
+    ppo.train(ppo.Config(**options, **quiet), estimate=counting_estimate)
+    assert len(calls) == 4  # 4 batches of 128 frames, once each
+    calls.clear()
+    ppo.train(ppo.Config(**options, recompute_advantage=True, **dict(quiet, run_dir=quiet["run_dir"] + "2")),
+              estimate=counting_estimate)
+    assert len(calls) == 4 * 3
