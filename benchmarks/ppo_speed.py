@@ -157,20 +157,26 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 
 
 def plain_mlp(in_features: int, hidden: tuple[int, ...], activation: str, out_features: int | None) -> nn.Sequential:
-    """TorchRL's MLP as modules/policies.py builds it: Linear/activation layers, PyTorch's default init;
-    ``out_features=None``: a torso (every layer activated)."""
+    """The MLP modules/policies.py builds: Linear/activation layers, orthogonal weights (gain √2 on hidden
+    layers, 1 on an output layer), zero biases; ``out_features=None``: a torso (every layer activated)."""
     layers, d = [], in_features
     for h in hidden:
-        layers += [nn.Linear(d, h), ACTIVATIONS[activation]()]
+        layers += [orthogonal(nn.Linear(d, h), math.sqrt(2)), ACTIVATIONS[activation]()]
         d = h
     if out_features is not None:
-        layers.append(nn.Linear(d, out_features))
+        layers.append(orthogonal(nn.Linear(d, out_features), 1.0))
     return nn.Sequential(*layers)
+
+
+def orthogonal(layer: nn.Linear, gain: float) -> nn.Linear:
+    nn.init.orthogonal_(layer.weight, gain=gain)
+    nn.init.zeros_(layer.bias)
+    return layer
 
 
 class PlainActor(nn.Module):
     """π_θ(a|s): torso + an output layer (orthogonal init, gain 0.01, zero bias) giving categorical logits, or
-    the Gaussian mean μ(s) with a learned state-independent log σ (init 0)."""
+    the Gaussian mean μ(s) with a learned state-independent log σ (init −0.5)."""
 
     def __init__(self, obs_dim: int, action_dim: int, continuous: bool, hidden: tuple[int, ...], activation: str):
         super().__init__()
@@ -180,7 +186,7 @@ class PlainActor(nn.Module):
         nn.init.orthogonal_(self.head.weight, gain=0.01)
         nn.init.zeros_(self.head.bias)
         if continuous:
-            self.log_std = nn.Parameter(torch.zeros(action_dim))
+            self.log_std = nn.Parameter(torch.full((action_dim,), -0.5))
 
     def dist(self, obs: torch.Tensor) -> torch.distributions.Distribution:
         out = self.head(self.torso(obs))
@@ -406,7 +412,15 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
         b_obs, b_act, b_logp = obs_buf.reshape(B, obs_dim), act_buf.reshape(B, *act_buf.shape[2:]), logp_buf.reshape(B)
         b_adv, b_target = adv.reshape(B), target.reshape(B)
         size = cfg.minibatch_size if cfg.minibatch_size is not None and cfg.minibatch_size < B else B
-        for _ in range(cfg.epochs):
+        for epoch in range(cfg.epochs):
+            if epoch > 0 and cfg.recompute_advantage:  # A_t again with the updated V
+                with torch.no_grad():
+                    value = critic(obs_buf).squeeze(-1)
+                    adv = gae(cfg, rew_buf, value, critic(next_buf).squeeze(-1), term_buf, done_buf)
+                    target = adv + value
+                    if cfg.normalize_advantage:
+                        adv = on_policy.normalize(adv)
+                b_adv, b_target = adv.reshape(B), target.reshape(B)
             perm = torch.randperm(B)
             for start in range(0, B - size + 1, size):  # the last partial minibatch is dropped
                 idx = perm[start:start + size]

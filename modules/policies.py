@@ -5,12 +5,15 @@
     actor, critic = make_actor_critic(atari_env)                              # shared Nature CNN on 4×84×84 frames
 
 Discrete actions get a categorical π over logits; continuous actions a Gaussian N(μ(s), σ²) with a learned,
-state-independent log σ (the action is clipped to the env's bounds on its way into the env, see envs/gym_envs.py).
+state-independent log σ, starting at −0.5 (the action is clipped to the env's bounds on its way into the env, see
+envs/gym_envs.py).
 The actor writes ``action`` and ``action_log_prob`` (log π(a|s) of the sampled action); the critic writes
 ``state_value``.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from tensordict.nn import TensorDictModule
@@ -26,7 +29,7 @@ ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 class GaussianHead(nn.Module):
     """h → (μ, σ): μ = W h + b, σ = exp(log σ) with log σ a learned vector (one per action dimension)."""
 
-    def __init__(self, in_features: int, action_dim: int, log_std_init: float = 0.0):
+    def __init__(self, in_features: int, action_dim: int, log_std_init: float = -0.5):
         super().__init__()
         self.mu = nn.Linear(in_features, action_dim)
         self.log_std = nn.Parameter(torch.full((action_dim,), log_std_init))
@@ -49,9 +52,7 @@ def _action_dim(env) -> int:
 def _head(env, in_features: int) -> tuple[nn.Module, list[str], type]:
     """π's output layer: logits of a categorical, or (μ, σ) of a Gaussian; with its out keys and distribution."""
     if _is_discrete(env):
-        linear = nn.Linear(in_features, _action_dim(env))
-        nn.init.orthogonal_(linear.weight, gain=0.01)  # near-uniform π at the start
-        nn.init.zeros_(linear.bias)
+        linear = _orthogonal(nn.Linear(in_features, _action_dim(env)), 0.01)  # near-uniform π at the start
         return linear, ["logits"], OneHotCategorical
     return GaussianHead(in_features, _action_dim(env)), ["loc", "scale"], IndependentNormal
 
@@ -65,12 +66,26 @@ def _actor(env, net: nn.Module, in_key: str, head) -> ProbabilisticActor:
 
 
 def _mlp(in_features: int, hidden: tuple[int, ...], activation: str, out_features: int | None = None) -> nn.Module:
+    """An MLP with orthogonal weights (gain √2 on hidden layers, 1 on an output layer) and zero biases: the
+    initialisation of the PPO implementations that score highest on MuJoCo (measured in the README)."""
     if out_features is None:  # a torso: hidden layers only, activated
         *cells, last = hidden
-        return MLP(in_features=in_features, out_features=last, num_cells=list(cells),
-                   activation_class=ACTIVATIONS[activation], activate_last_layer=True)
-    return MLP(in_features=in_features, out_features=out_features, num_cells=list(hidden),
-               activation_class=ACTIVATIONS[activation])
+        net = MLP(in_features=in_features, out_features=last, num_cells=list(cells),
+                  activation_class=ACTIVATIONS[activation], activate_last_layer=True)
+    else:
+        net = MLP(in_features=in_features, out_features=out_features, num_cells=list(hidden),
+                  activation_class=ACTIVATIONS[activation])
+    linears = [m for m in net.modules() if isinstance(m, nn.Linear)]
+    for i, layer in enumerate(linears):
+        output = out_features is not None and i == len(linears) - 1
+        _orthogonal(layer, 1.0 if output else math.sqrt(2))
+    return net
+
+
+def _orthogonal(layer: nn.Linear, gain: float) -> nn.Linear:
+    nn.init.orthogonal_(layer.weight, gain=gain)
+    nn.init.zeros_(layer.bias)
+    return layer
 
 
 def atari_torso() -> nn.Module:
@@ -91,7 +106,7 @@ def make_actor_critic(env, *, hidden: tuple[int, ...] = (64, 64), activation: st
         width, torso = hidden[-1], (_mlp(obs_dim, hidden, activation) if shared else None)
     if shared:
         common = TensorDictModule(torso, in_keys=[in_key], out_keys=["hidden"])
-        value = ValueOperator(nn.Linear(width, 1), in_keys=["hidden"])
+        value = ValueOperator(_orthogonal(nn.Linear(width, 1), 1.0), in_keys=["hidden"])
         both = ActorValueOperator(common, _actor(env, None, "hidden", _head(env, width)), value)
         return both.get_policy_operator(), both.get_value_operator() if critic else None
     actor = _actor(env, _mlp(obs_dim, hidden, activation), in_key, _head(env, width))

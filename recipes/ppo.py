@@ -41,17 +41,20 @@ BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="ta
                        entropy_coef=0.1, rollout_len=2048, minibatch_size=1024, epochs=4, gae_lambda=0.95,
                        clip_epsilon=0.12, clip_epsilon_end=0.02, total_frames=4_000_000, eval_every=100_000,
                        eval_sample=True)
-# CPU settings for MuJoCo (2048 frames per batch, 10 epochs of 64-frame minibatches, as common PPO baselines)
-CPU_MUJOCO = dict(num_envs=8, rollout_len=256, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
-                  entropy_coef=0.0, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True, lr_anneal=True,
-                  total_frames=1_000_000, eval_every=50_000)
+# CPU settings for MuJoCo: 64 envs × 32 steps = 2048 frames per batch, 10 epochs of 64-frame minibatches with A_t
+# re-estimated before each, rewards scaled by the return's std, lr annealed, no advantage standardisation
+# (HalfCheetah-v5 1M: 4,600+ on 2 seeds, README); 64 envs also amortise TorchRL's per-step cost
+CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
+                  entropy_coef=0.0, value_coef=0.25, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True,
+                  lr_anneal=True, recompute_advantage=True, normalize_advantage=False, total_frames=1_000_000,
+                  eval_every=50_000)
 
 
 @dataclass
 class Config(PGConfig):
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: CPU settings (on MuJoCo tasks: 8 envs × 256 steps, 10 epochs of 64-frame minibatches, lr 3e-4 annealed,
-    ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for the env (classic, Atari or continuous); each for every option left
+    """cpu: CPU settings (on MuJoCo tasks: 64 envs × 32 steps, 10 epochs of 64-frame minibatches, A_t recomputed per
+    epoch, lr 3e-4 annealed, ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for the env (classic, Atari or continuous); each for every option left
     at its default"""
     clip_epsilon: float = 0.2
     """ε of the clipped objective at the start"""

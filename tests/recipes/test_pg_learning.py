@@ -4,21 +4,23 @@ and a trained policy's evaluation return agrees with its training return.
 CPU defaults of each recipe, seed 0, stopping at the first evaluation (10 deterministic episodes) whose mean
 return reaches the target. Measured (frames at the first evaluation >= target, evaluations every 10k frames; 10,240 on InvertedPendulum):
     CartPole-v1, 475
-        reinforce                 81k, 41k, 90k, 60k              (seeds 0-3)
-        reinforce_baseline        60k, 50k, 201k, 71k, 100k, 81k  (seeds 0-5)
-        actor_critic              30k, 10k, 100k, 20k             (seeds 0-3)
-        ppo                       40k, 30k, 30k, 30k              (seeds 0-3)
+        reinforce                 60k, 71k, 100k, 50k             (seeds 0-3)
+        reinforce_baseline        60k, 50k, 60k, 60k              (seeds 0-3)
+        actor_critic              40k, 30k, 20k, 80k              (seeds 0-3)
+        ppo                       20k, 10k, 20k, 10k              (seeds 0-3)
     InvertedPendulum-v5, 900
-        actor_critic_continuous   130k, 130k, 140k, 160k          (seeds 0-3)
-        ppo                       20k, 20k, 20k                   (seeds 0-2; MuJoCo CPU settings)
-Budgets leave a margin of at least 1.5× over the slowest seed measured; each run takes 10-70 s on one core.
+        actor_critic_continuous   82k, 82k, 133k, 82k             (seeds 0-3)
+        ppo                       20k, 10k, 10k                   (seeds 0-2; MuJoCo CPU settings)
+(Before the MLPs had orthogonal init and log σ started at −0.5: reinforce_baseline needed up to 201k on
+seeds 0-5 and actor_critic_continuous 130k-160k.)
+Budgets leave a margin of at least 2.2× over the slowest seed measured; each run takes 10-70 s on one core.
 """
 
 import importlib
 
 import pytest
 
-CARTPOLE = {"reinforce": 300_000, "reinforce_baseline": 300_000, "actor_critic": 300_000, "ppo": 200_000}
+CARTPOLE = {"reinforce": 300_000, "reinforce_baseline": 300_000, "actor_critic": 300_000, "ppo": 100_000}
 PENDULUM = {"actor_critic_continuous": 300_000, "ppo": 100_000}
 
 
