@@ -305,8 +305,10 @@ class Trainer:
         self.save()
         self.plot()
         evals = [r for _, r in self.eval_history]
-        # the book reports the mean training-episode return of its last iteration (here: the last eval_every frames)
-        last = [r for f, r in self.train_returns if f > self.frames - self.cfg.eval_every]
+        # the book reports the mean training-episode return of its last iteration (here: the last eval_every frames,
+        # or the last num_envs episodes when none ended then, e.g. 64 MuJoCo envs with 1000-step episodes)
+        last = [r for f, r in self.train_returns if f > self.frames - self.cfg.eval_every] or [
+            r for _, r in self.train_returns[-self.cfg.num_envs:]]
         summary = self.run.finish(
             frames=self.frames, updates=self.updates, sps=round(self.sps, 1),
             final_eval_return=evals[-1] if evals else None, best_eval_return=max(evals) if evals else None,
