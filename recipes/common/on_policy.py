@@ -184,6 +184,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
         for piece in (batcher, scaler):
             if piece is not None:
                 piece.clear()
+
     with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30,
                  before_eval=lambda: sync_obs_norm(env, eval_env)) as tr:
         tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler)
