@@ -47,8 +47,9 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from benchmarks.dqn_speed import (checkpoint_inside, fmt, instrumented_trainer, loadavg, log, recipe_keys,
-                                  source_state, time_alternating, time_per_call, timed_make_buffer)
+from benchmarks.common import fmt, loadavg, log, source_state
+from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
+                                  time_per_call, timed_make_buffer)
 from envs.gym_envs import _atari, make_env, require_discrete
 from recipes import dqn
 from recipes.common import learning
@@ -331,7 +332,7 @@ def main(argv: list[str] | None = None) -> dict:
     torch.set_num_threads(1)
     N = args.num_envs
     load_start = loadavg()
-    source = source_state()
+    source = source_state(RECIPE_FILES)
     log(f"atari_speed: recipe at {source['commit']}, modified: {source['modified']}")
     log(f"atari_speed: {ENV_ID}, {N} envs, loadavg at start {load_start}")
     t_start = perf()

@@ -57,6 +57,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
+                               true_next_obs)
 from recipes import dqn
 from recipes.common import learning
 
@@ -69,42 +71,8 @@ PIECE_REPEATS, QUICK_PIECE_REPEATS = 5, 2
 perf = time.perf_counter
 
 
-def log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
-
-
-def loadavg() -> str:
-    """The 1, 5 and 15 minute load averages (other jobs share this machine's cores)."""
-    try:
-        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
-    except OSError:
-        return "n/a"
-
-
 RECIPE_FILES = ("recipes/dqn.py", "recipes/common/learning.py", "envs/gym_envs.py", "modules/networks.py",
                 "modules/frame_replay.py")
-
-
-def source_state() -> dict:
-    """The git commit and which of the recipe's files differ from it (what exactly was measured)."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                                timeout=10).stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--", *RECIPE_FILES], cwd=root, capture_output=True,
-                                text=True, timeout=10).stdout
-    except (OSError, subprocess.SubprocessError):
-        return dict(commit=None, modified=None)
-    return dict(commit=commit or None, modified=[line[3:] for line in status.splitlines()])
-
-
-def load_1min() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError):
-        return None
 
 
 # =====================================================================================================
@@ -194,16 +162,6 @@ class PlainDQN:
         if self.cfg.target_network and self.updates % self.cfg.target_update_every == 0:
             self.q_target.load_state_dict(self.q.state_dict())
         return loss
-
-
-def true_next_obs(next_obs: np.ndarray, info: dict) -> np.ndarray:
-    """SAME_STEP autoreset: a finished env's slot holds its reset observation; its real s' is in final_obs."""
-    mask = info.get("_final_obs")
-    if mask is None or not mask.any():
-        return next_obs
-    out = next_obs.copy()
-    out[mask] = np.stack(info["final_obs"][mask])
-    return out
 
 
 @torch.no_grad()
@@ -663,32 +621,6 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-def median(xs: list) -> float | None:
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def fmt(x, spec: str = ".0f", none: str = "—") -> str:
-    return none if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
-
-
-def fmt_x(x, spec: str = ".2f") -> str:
-    return "—" if x is None else f"{format(x, spec)}×"
-
-
-def fmt_range(xs: list, spec: str = ".0f") -> str:
-    """median [min–max] over seeds; runs that never reached the target show as a count."""
-    vals = [x for x in xs if x is not None]
-    if not vals:
-        return "—"
-    s = fmt(statistics.median(vals), spec)
-    if len(xs) > 1:
-        s += f" [{fmt(min(vals), spec)}–{fmt(max(vals), spec)}]"
-    if len(vals) < len(xs):
-        s += f" ({len(vals)}/{len(xs)})"
-    return s
-
-
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     torch.set_num_threads(1)
@@ -703,7 +635,7 @@ def main(argv: list[str] | None = None) -> dict:
     for n in args.plain_num_envs:
         labels[f"plain{n}"] = f"plain PyTorch + gymnasium, {n} env" + ("s" if n > 1 else ", CleanRL-style")
     load_start = loadavg()
-    source = source_state()
+    source = source_state(RECIPE_FILES)
     log(f"dqn_speed: recipe at {source['commit']}, modified: {source['modified']}")
     log(f"dqn_speed: {base_cfg.env}, {base_cfg.total_frames} frames, seeds {seeds}, sides {sides}; "
         f"loadavg at start {load_start}")

@@ -57,7 +57,6 @@ import math
 import os
 import platform
 import random
-import statistics
 import sys
 import tempfile
 import time
@@ -69,6 +68,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
+                               true_next_obs)
+from envs.gym_envs import is_mujoco
 from recipes import ppo
 from recipes.common import learning, on_policy
 
@@ -85,46 +87,12 @@ TIMER_KEYS = ("collect", "env_step", "gae", "update", "eval", "checkpoint_plot",
 perf = time.perf_counter
 
 
-def log(msg: str) -> None:
-    print(msg, file=sys.stderr, flush=True)
-
-
-def loadavg() -> str:
-    """The 1, 5 and 15 minute load averages (other jobs share this machine's cores)."""
-    try:
-        return " ".join(Path("/proc/loadavg").read_text().split()[:3])
-    except OSError:
-        return "n/a"
-
-
-def load_1min() -> float | None:
-    try:
-        return float(Path("/proc/loadavg").read_text().split()[0])
-    except (OSError, ValueError):
-        return None
-
-
-def source_state() -> dict:
-    """The git commit and which of the recipe's files differ from it (what exactly was measured)."""
-    import subprocess
-
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                                timeout=10).stdout.strip()
-        status = subprocess.run(["git", "status", "--porcelain", "--", *RECIPE_FILES], cwd=root, capture_output=True,
-                                text=True, timeout=10).stdout
-    except (OSError, subprocess.SubprocessError):
-        return dict(commit=None, modified=None)
-    return dict(commit=commit or None, modified=[line[3:] for line in status.splitlines()])
-
-
 # =====================================================================================================
 # The configuration: the recipe's, as ppo.train resolves it
 # =====================================================================================================
 def as_train_resolves(cfg: ppo.Config) -> ppo.Config:
     """What ``ppo.train`` does to a config before training (the CPU MuJoCo preset on options at their default)."""
-    if cfg.preset == "cpu" and on_policy.is_mujoco(cfg.env):
+    if cfg.preset == "cpu" and is_mujoco(cfg.env):
         return learning.apply_preset(cfg, ppo.CPU_MUJOCO)
     return cfg
 
@@ -144,10 +112,6 @@ def recipe_config(env_id: str, **budget) -> ppo.Config:
         raise ValueError(f"{env_id}: ppo.train would change {changed} (given value equals the Config default, "
                          "so its preset overrides it); pick a slightly different value")
     return cfg
-
-
-def obs_norm_on(cfg: ppo.Config) -> bool:
-    return cfg.obs_norm == "on" or (cfg.obs_norm == "auto" and on_policy.is_mujoco(cfg.env))
 
 
 # =====================================================================================================
@@ -240,16 +204,6 @@ def plain_vec_env(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
     return gym.vector.SyncVectorEnv([lambda: gym.make(env_id)] * n, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
-def true_next_obs(next_obs: np.ndarray, info: dict) -> np.ndarray:
-    """SAME_STEP autoreset: a finished env's slot holds its reset observation; its real s' is in final_obs."""
-    mask = info.get("_final_obs")
-    if mask is None or not mask.any():
-        return next_obs
-    out = next_obs.copy()
-    out[mask] = np.stack(info["final_obs"][mask])
-    return out
-
-
 def as_obs(x: np.ndarray) -> torch.Tensor:
     return torch.as_tensor(x, dtype=torch.float32)  # MuJoCo observations are float64 (ours: DoubleToFloat)
 
@@ -326,7 +280,7 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
     critic = plain_mlp(obs_dim, cfg.hidden, cfg.activation, 1)
     optim = on_policy.make_optimizer(cfg, actor, critic)  # the recipe's optimiser: fused Adam, π and V groups
     params = [p for group in optim.param_groups for p in group["params"]]
-    norm = RunningObsNorm(obs_dim) if obs_norm_on(cfg) else None
+    norm = RunningObsNorm(obs_dim) if on_policy.uses_obs_norm(cfg) else None
     base_lrs = [group["lr"] for group in optim.param_groups]
     scale_rewards = cfg.reward_norm
     g, g_buf = torch.zeros(cfg.num_envs), torch.zeros(cfg.rollout_len, cfg.num_envs)
@@ -646,32 +600,6 @@ def configs(args) -> dict[str, ppo.Config]:
     return out
 
 
-def median(xs: list) -> float | None:
-    xs = [x for x in xs if x is not None]
-    return statistics.median(xs) if xs else None
-
-
-def fmt(x, spec: str = ".0f", none: str = "—") -> str:
-    return none if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
-
-
-def fmt_x(x, spec: str = ".2f") -> str:
-    return "—" if x is None else f"{format(x, spec)}×"
-
-
-def fmt_range(xs: list, spec: str = ".0f") -> str:
-    """median [min–max] over seeds; runs that never reached the target show as a count."""
-    vals = [x for x in xs if x is not None]
-    if not vals:
-        return "—"
-    s = fmt(statistics.median(vals), spec)
-    if len(xs) > 1:
-        s += f" [{fmt(min(vals), spec)}–{fmt(max(vals), spec)}]"
-    if len(vals) < len(xs):
-        s += f" ({len(vals)}/{len(xs)})"
-    return s
-
-
 def per_seed_ratio(ours: list, plain: list, key: str) -> tuple[float | None, int]:
     r = [o[key] / p[key] for o, p in zip(ours, plain) if o[key] is not None and p[key] is not None and p[key] > 0]
     return median(r), len(r)
@@ -750,7 +678,7 @@ def main(argv: list[str] | None = None) -> dict:
     seeds = {k: list(range(args.first_seed, args.first_seed + (args.seeds if k == "cartpole" else
                                                                  args.halfcheetah_seeds))) for k in cfgs}
     load_start = loadavg()
-    source = source_state()
+    source = source_state(RECIPE_FILES)
     log(f"ppo_speed: recipe at {source['commit']}, modified: {source['modified']}; loadavg at start {load_start}")
     t_start = perf()
     runs = {k: {s: [] for s in SIDES} for k in cfgs}

@@ -90,11 +90,22 @@ def check_env_id(env_id: str) -> gym.Env:
                           "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, ALE/Pong-v5, ALE/Breakout-v5") from None
 
 
-def require_discrete(env_id: str, recipe: str) -> int:
-    """Number of actions, or a ConfigError if the action space is not Discrete (e.g. DQN on Pendulum-v1)."""
+def action_space(env_id: str) -> gym.Space:
+    """The env's action space (an unknown id is a ConfigError naming --env)."""
     probe = check_env_id(env_id)
     space = probe.action_space
     probe.close()
+    return space
+
+
+def is_mujoco(env_id: str) -> bool:
+    spec = gym.spec(env_id) if env_id in gym.registry else None
+    return spec is not None and "mujoco" in str(spec.entry_point)
+
+
+def require_discrete(env_id: str, recipe: str) -> int:
+    """Number of actions, or a ConfigError if the action space is not Discrete (e.g. DQN on Pendulum-v1)."""
+    space = action_space(env_id)
     if not isinstance(space, gym.spaces.Discrete):
         raise ConfigError("env", env_id, f"{recipe} needs a discrete action space (one Q-value per action); "
                           f"{env_id} has {space}. Use a discrete env such as CartPole-v1 or ALE/Pong-v5")

@@ -25,10 +25,11 @@ from typing import Literal
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.utils import ValueEstimators
 
-from envs.gym_envs import is_atari
+from envs.gym_envs import is_atari, is_mujoco
+from recipes.actor_critic import estimate  # A_t by GAE(γ, λ) with the current V, as in actor-critic
 from recipes.common.config import check_unit, main
 from recipes.common.learning import apply_preset
-from recipes.common.on_policy import PGConfig, is_mujoco
+from recipes.common.on_policy import PGConfig
 from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, shared=True, hidden=(64, 64, 64), activation="relu", lr=2.5e-4, entropy_coef=0.01,
@@ -54,8 +55,8 @@ CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=
 class Config(PGConfig):
     preset: Literal["cpu", "book"] = "cpu"
     """cpu: CPU settings (on MuJoCo tasks: 64 envs × 32 steps, 10 epochs of 64-frame minibatches, A_t recomputed per
-    epoch, lr 3e-4 annealed, ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for the env (classic, Atari or continuous); each for every option left
-    at its default"""
+    epoch, lr 3e-4 annealed, ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for
+    the env (classic, Atari or continuous); each for every option left at its default"""
     clip_epsilon: float = 0.2
     """ε of the clipped objective at the start"""
     clip_epsilon_end: float = 0.05
@@ -94,11 +95,6 @@ def make_loss(cfg: Config, actor, critic) -> ClipPPOLoss:
                        entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef, loss_critic_type="l2")
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.gae_lambda)
     return loss
-
-
-def estimate(cfg: Config, data, loss) -> None:
-    """A_t by GAE(γ, λ) under θ_old, once per batch; a terminated step does not bootstrap, a truncated one does."""
-    loss.value_estimator(data)
 
 
 def set_clip(cfg: Config, loss: ClipPPOLoss, frames: int) -> None:

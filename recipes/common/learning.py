@@ -131,11 +131,12 @@ class Trainer:
     """Run directory, logger, evaluation schedule, checkpoints/resume and the summary of a learning recipe."""
 
     def __init__(self, recipe: str, cfg: LearningConfig, *, eval_env, eval_policy, env_seed_fn=None,
-                 video_fps: int = 30, extra_summary=None, before_eval=None):
+                 video_fps: int = 30, extra_summary=None, before_eval=None, on_new_episodes=None):
         cfg.validate()
         self.recipe, self.cfg = recipe, cfg
         self.eval_env, self.eval_policy, self.video_fps = eval_env, eval_policy, video_fps
         self.before_eval = before_eval  # e.g. give the eval env the training observation statistics
+        self.on_new_episodes = on_new_episodes  # e.g. forget unfinished episodes (the envs restart theirs)
         self.extra_summary = extra_summary
         if cfg.resume:
             run_dir = Path(cfg.resume)
@@ -212,14 +213,13 @@ class Trainer:
         collector.set_seed(self.cfg.seed * 1_000_003 + self.frames)
         forget_last_step(collector.env)
         collector.reset()
-        if self._on_new_episodes is not None:
-            self._on_new_episodes()
+        if self.on_new_episodes is not None:
+            self.on_new_episodes()
 
     # --- the loop ------------------------------------------------------------------------------
-    def batches(self, collector, on_new_episodes=None):
+    def batches(self, collector):
         """Yields the collector's batches until ``total_frames``; between batches evaluates, logs, checkpoints.
         ``on_new_episodes()`` runs whenever the envs restart their episodes (at the start and after checkpoints)."""
-        self._on_new_episodes = on_new_episodes
         if self.cfg.resume:
             self._restore()
         if self.frames >= self.cfg.total_frames or self.solved:

@@ -17,7 +17,7 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import check_env_id, find_transform, is_atari, make_env, sync_obs_norm
+from envs.gym_envs import action_space, find_transform, is_atari, is_mujoco, make_env, sync_obs_norm
 from envs.obs_norm import RunningObsNorm
 from modules.pg_losses import EpisodeBatcher, ReturnScaler
 from modules.policies import make_actor_critic
@@ -99,16 +99,14 @@ class PGConfig(LearningConfig):
         return self.num_envs * self.rollout_len
 
 
-def is_mujoco(env_id: str) -> bool:
-    spec = gym.spec(env_id) if env_id in gym.registry else None
-    return spec is not None and "mujoco" in str(spec.entry_point)
+def uses_obs_norm(cfg: PGConfig) -> bool:
+    """--obs-norm resolved: auto is on for MuJoCo tasks."""
+    return cfg.obs_norm == "on" or (cfg.obs_norm == "auto" and is_mujoco(cfg.env))
 
 
 def require_action_space(env_id: str, recipe: str, *, continuous_only: bool = False) -> gym.Space:
     """The env's action space, or a ConfigError if this recipe cannot act in it."""
-    probe = check_env_id(env_id)
-    space = probe.action_space
-    probe.close()
+    space = action_space(env_id)
     box = isinstance(space, gym.spaces.Box) and len(space.shape) == 1
     if continuous_only and not box:
         raise ConfigError("env", env_id, f"{recipe} is for continuous actions (a Gaussian policy); {env_id} has "
@@ -157,7 +155,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
     require_action_space(cfg.env, recipe, continuous_only=continuous_only)
     seed_everything(cfg.seed)
     atari = is_atari(cfg.env)
-    obs_norm = cfg.obs_norm == "on" or (cfg.obs_norm == "auto" and is_mujoco(cfg.env))
+    obs_norm = uses_obs_norm(cfg)
     env = make_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions,
                    obs_norm=obs_norm)
     eval_env = make_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, obs_norm=obs_norm,
@@ -186,11 +184,11 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
                 piece.clear()
 
     with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30,
-                 before_eval=lambda: sync_obs_norm(env, eval_env)) as tr:
+                 before_eval=lambda: sync_obs_norm(env, eval_env), on_new_episodes=new_episodes) as tr:
         tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler)
         collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                               auto_register_policy_transforms=False)
-        for data in tr.batches(collector, on_new_episodes=new_episodes):
+        for data in tr.batches(collector):
             if scaler is not None:  # the learning reward; episode_reward (what we report) stays raw
                 data["next", "reward"] = scaler(data["next", "reward"], data["next", "done"])
             if batcher is not None:
