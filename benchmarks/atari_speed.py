@@ -10,8 +10,8 @@ count agent steps (one agent step = 4 emulator frames) summed over the N envs:
 
 * (a)  raw: that vector env stepped with ``action_space.sample()``, no TorchRL;
 * (a') raw + the transforms' work in NumPy: (a) plus a 4-frame stack, reward clipping and the episode return,
-  i.e. what TorchRL's CatFrames / RewardClipping / RewardSum do in ``make_env`` (the fair bare baseline);
-* (b)  ``make_env("ALE/Pong-v5", num_envs=N).rollout(T, break_when_any_done=False)``: random actions drawn by
+  i.e. what TorchRL's CatFrames / RewardClipping / RewardSum do in ``make_gym_env`` (the fair bare baseline);
+* (b)  ``make_gym_env("ALE/Pong-v5", num_envs=N).rollout(T, break_when_any_done=False)``: random actions drawn by
   TorchRL (``env.rand_action``), TensorDicts, transforms;
 * (b') a TorchRL ``Collector`` over the same env with the recipe's ε-greedy Nature-CNN policy (ε = 0.5, so the
   network runs every step), ``frames_per_batch`` 256, no learning: what collecting costs inside ``dqn.train``;
@@ -50,7 +50,7 @@ import torch
 from benchmarks.common import fmt, loadavg, log, source_state
 from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
                                   time_per_call, timed_make_buffer)
-from envs.gym_envs import _atari, make_env, require_discrete
+from envs.gym_envs import _atari, make_gym_env, require_discrete
 from recipes import dqn
 from recipes.common import learning
 
@@ -197,7 +197,7 @@ def pieces(cfg: dqn.Config, num_actions: int, repeats: int, scale: float) -> dic
 
     torch.manual_seed(0)
     n = lambda k: max(1, int(k * scale))  # noqa: E731
-    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=0)
+    env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=0)
     q_net, actor, explore, policy = make_policy(env, num_actions, 0.5)
     loss_module = dqn.make_loss(cfg, actor)
     loss_module.make_value_estimator(gamma=cfg.gamma)
@@ -338,7 +338,7 @@ def main(argv: list[str] | None = None) -> dict:
     t_start = perf()
     num_actions = require_discrete(ENV_ID, "atari_speed")
     raw = raw_vec_env(N)
-    env = make_env(ENV_ID, num_envs=N, seed=args.seed)
+    env = make_gym_env(ENV_ID, num_envs=N, seed=args.seed)
     rates = {"a": [], "a_t": [], "b": []}
     for r in range(args.rounds):
         order = ["a", "a_t", "b"][r % 3:] + ["a", "a_t", "b"][:r % 3]
@@ -374,7 +374,7 @@ def main(argv: list[str] | None = None) -> dict:
     base = med["a"]
     rows = [("(a) raw gymnasium vector env, random actions", med["a"], rates["a"]),
             ("(a') raw + 4-frame stack, reward clip, episode return in NumPy", med["a_t"], rates["a_t"]),
-            ("(b) TorchRL make_env rollout, random actions", med["b"], rates["b"]),
+            ("(b) TorchRL make_gym_env rollout, random actions", med["b"], rates["b"]),
             ("(b') TorchRL Collector + ε-greedy Nature CNN, no learning", med["b_c"], rates["b_c"])]
     if train is not None:
         rows += [("(c) dqn.train, whole run (eval skipped)" if not args.eval else "(c) dqn.train, whole run",

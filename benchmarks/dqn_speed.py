@@ -403,10 +403,10 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     from torchrl.modules import EGreedyModule, QValueActor
     from torchrl.objectives import HardUpdate
 
-    from envs.gym_envs import make_env
+    from envs.gym_envs import make_gym_env
 
     torch.manual_seed(0)
-    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=0)
+    env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=0)
     num_actions = env.action_spec.shape[-1]
     q_net = dqn.make_network(cfg, env, num_actions)
     actor = QValueActor(q_net, in_keys=["observation"], spec=env.action_spec)
@@ -445,7 +445,7 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     res["replay_extend_batch"] = time_per_call(lambda: buffer.extend(flat), n(20), repeats)
     res["replay_sample"] = time_per_call(lambda: buffer.sample(cfg.batch_size), n(300), repeats)
     res["replay_sample_phase"] = time_per_call(
-        lambda: list(dqn.minibatches(buffer, cfg.batch_size, cfg.frames_per_batch // cfg.update_every)), n(20), repeats
+        lambda: list(dqn.draw_minibatches(buffer, cfg.batch_size, cfg.frames_per_batch // cfg.update_every)), n(20), repeats
     ) / (cfg.frames_per_batch // cfg.update_every)  # one draw per update phase, as dqn.train does
     sample = buffer.sample(cfg.batch_size)
     res["loss_forward"] = time_per_call(lambda: loss_module(sample), n(200), repeats)
@@ -496,7 +496,7 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
                                      update_tensor_loss=lambda: tensor_update(optim)), n(150), repeats))
     res["epsilon_closed_form_batch"] = time_per_call(
         lambda: explore.eps.fill_(max(cfg.epsilon_end, float(explore.eps) - 1e-4)), n(100), repeats)
-    big = make_env(cfg.env, num_envs=4 * cfg.num_envs, seed=0)
+    big = make_gym_env(cfg.env, num_envs=4 * cfg.num_envs, seed=0)
     big_collector = Collector(big, TensorDictSequential(
         QValueActor(q_net, in_keys=["observation"], spec=big.action_spec),
         EGreedyModule(big.action_spec, eps_init=0.5, eps_end=0.5)), frames_per_batch=cfg.frames_per_batch,

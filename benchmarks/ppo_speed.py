@@ -36,7 +36,7 @@ the machine's load hits both alike):
   checkpoints and a plot (their time is in ours' wall time and shown in the split).
 
 Every hyperparameter comes from ``ppo.Config()`` (HalfCheetah: ``ppo.Config(env="HalfCheetah-v5")`` with
-``ppo.CPU_MUJOCO`` applied by ``learning.apply_preset``, as ``ppo.train`` does), so the sides cannot drift
+``ppo.CPU_MUJOCO`` applied by ``ppo.Config`` at construction), so the sides cannot drift
 apart; only the budget (``total_frames``, and ``eval_every`` for --quick) is set here.
 
 Reported per side (median [min–max] over seeds): SPS = frames / wall time (evaluation included; also without
@@ -91,9 +91,7 @@ perf = time.perf_counter
 # The configuration: the recipe's, as ppo.train resolves it
 # =====================================================================================================
 def as_train_resolves(cfg: ppo.Config) -> ppo.Config:
-    """What ``ppo.train`` does to a config before training (the CPU MuJoCo preset on options at their default)."""
-    if cfg.preset == "cpu" and is_mujoco(cfg.env):
-        return learning.apply_preset(cfg, ppo.CPU_MUJOCO)
+    """The config ``ppo.train`` runs: ppo.Config applies its CPU MuJoCo preset at construction already."""
     return cfg
 
 

@@ -9,7 +9,7 @@ import gymnasium as gym
 from envs.book_mdps import BOOK_MDPS
 from envs.finite_mdp import FiniteMDP
 from envs.toy_text import GymEpisodes, has_model, mdp_from_gymnasium
-from recipes.common.errors import ConfigError
+from envs.errors import ConfigError
 
 TOY_TEXT = ("FrozenLake-v1", "CliffWalking-v1", "Taxi-v4", "Blackjack-v1")
 ALLOWED = f"one of {', '.join(BOOK_MDPS)}, or a gymnasium toy-text id ({', '.join(TOY_TEXT)})"
@@ -33,7 +33,7 @@ def parse_env_kwargs(pairs: tuple[str, ...] | list[str]) -> dict:
     return out
 
 
-def make_env(name: str, env_kwargs: dict | None = None, *, need_model: bool = True, n_envs: int = 1, seed: int = 0):
+def make_finite_env(name: str, env_kwargs: dict | None = None, *, need_model: bool = True, n_envs: int = 1, seed: int = 0):
     """A FiniteMDP for ``name``; with ``need_model=False`` a model-free id gives :class:`GymEpisodes`."""
     env_kwargs = env_kwargs or {}
     if name in BOOK_MDPS:

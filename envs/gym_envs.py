@@ -1,8 +1,8 @@
 """Gymnasium environments for the deep recipes, as batched TorchRL envs.
 
-    env = make_env("CartPole-v1", num_envs=8, seed=0)                 # batch [8]
-    env = make_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training form
-    env = make_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
+    env = make_gym_env("CartPole-v1", num_envs=8, seed=0)                 # batch [8]
+    env = make_gym_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training form
+    env = make_gym_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
 
 Every env is a gymnasium sync vector env inside one TorchRL ``GymWrapper``, so a batch of N envs costs one
 TorchRL step (TorchRL adds ~0.3-1 ms per step on this CPU; batching amortises it). Vector envs reset
@@ -13,7 +13,7 @@ learning from clipped rewards.
 
 from __future__ import annotations
 
-import os
+import copy
 
 import gymnasium as gym
 import numpy as np
@@ -24,10 +24,7 @@ from torchrl.envs.libs.gym import default_info_dict_reader
 from torchrl.data import Unbounded
 
 from envs.obs_norm import RunningObsNorm
-from recipes.common.errors import ConfigError
-
-if not os.environ.get("DISPLAY"):
-    os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
+from envs.errors import ConfigError
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
 ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
@@ -103,6 +100,11 @@ def is_mujoco(env_id: str) -> bool:
     return spec is not None and "mujoco" in str(spec.entry_point)
 
 
+def env_family(env_id: str) -> str:
+    """What the presets key on: "Atari", "MuJoCo" or "classic control" (any other gymnasium env)."""
+    return "Atari" if is_atari(env_id) else "MuJoCo" if is_mujoco(env_id) else "classic control"
+
+
 def require_discrete(env_id: str, recipe: str) -> int:
     """Number of actions, or a ConfigError if the action space is not Discrete (e.g. DQN on Pendulum-v1)."""
     space = action_space(env_id)
@@ -112,7 +114,7 @@ def require_discrete(env_id: str, recipe: str) -> int:
     return int(space.n)
 
 
-def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, sticky_actions: float = 0.0,
+def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, sticky_actions: float = 0.0,
              render: bool = False, obs_norm: bool = False) -> TransformedEnv:
     """A batch of ``num_envs`` envs with ``episode_reward``; Atari gets the book's pipeline.
 
@@ -156,7 +158,7 @@ def make_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, stick
 
 
 def find_transform(env, cls):
-    """The first transform of type ``cls`` in a ``make_env`` env, or None."""
+    """The first transform of type ``cls`` in a ``make_gym_env`` env, or None."""
     return next((t for t in env.transform.modules() if isinstance(t, cls)), None)
 
 
@@ -169,7 +171,7 @@ def sync_obs_norm(train_env, eval_env) -> None:
 
 
 def vector_env(env) -> gym.vector.SyncVectorEnv:
-    """The gymnasium vector env inside a ``make_env`` env (for rendering frames)."""
+    """The gymnasium vector env inside a ``make_gym_env`` env (for rendering frames)."""
     base = env.base_env
     while not isinstance(getattr(base, "_env", None), gym.vector.VectorEnv):
         base = base.base_env
@@ -178,3 +180,80 @@ def vector_env(env) -> gym.vector.SyncVectorEnv:
 
 def obs_dim(env) -> int:
     return int(np.prod(env.observation_spec["observation"].shape[1:]))
+
+
+def forget_last_step(env) -> None:
+    """Makes the next ``env.reset()`` a full reset. TorchRL 0.14.1's VecGymEnvTransform reads a reset without
+    "_reset" as a reset of the envs that were done at the last step and writes the last step's observations back
+    for all envs (stale ones for the envs that were not done, while gymnasium did reset them)."""
+    from torchrl.envs.transforms import VecGymEnvTransform
+
+    for t in env.transform.modules() if hasattr(env, "transform") else ():
+        if isinstance(t, VecGymEnvTransform):
+            t._memo.clear()
+
+
+# --- saving the envs' state mid-episode (exact resume without cutting episodes) --------------------------
+# Families whose whole state is plain attributes (numbers, arrays, numpy RNGs) of the env and its wrappers, plus
+# MuJoCo's qpos/qvel and the emulator state of ALE. Other envs (e.g. Box2D worlds) are restarted at a resume.
+_SAVABLE = ("gymnasium.envs.classic_control", "gymnasium.envs.mujoco", "ale_py")
+_PLAIN = (int, float, bool, type(None), np.ndarray, np.generic, np.random.Generator)
+_MJ_FIELDS = ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")
+
+
+def _is_plain(v) -> bool:
+    if isinstance(v, _PLAIN):
+        return True
+    if isinstance(v, (tuple, list)):
+        return all(_is_plain(x) for x in v)
+    return isinstance(v, dict) and all(isinstance(k, str) and _is_plain(x) for k, x in v.items())
+
+
+def _layers(env: gym.Env):
+    while True:
+        yield env
+        if not isinstance(env, gym.Wrapper):
+            return
+        env = env.env
+
+
+def _layer_state(layer) -> dict:
+    state = {k: copy.deepcopy(v) for k, v in vars(layer).items() if _is_plain(v)}
+    data = getattr(layer, "data", None)
+    if type(data).__name__ == "MjData":
+        state["__mujoco__"] = {f: getattr(data, f).copy() for f in _MJ_FIELDS} | {"time": data.time}
+    if layer is layer.unwrapped and hasattr(layer, "ale"):
+        state["__ale__"] = layer.ale.cloneState(include_rng=True)
+    return state
+
+
+def _set_layer_state(layer, state: dict) -> None:
+    state = dict(state)
+    mj, ale = state.pop("__mujoco__", None), state.pop("__ale__", None)
+    for k, v in state.items():
+        setattr(layer, k, copy.deepcopy(v))
+    if mj is not None:
+        import mujoco
+
+        for f in _MJ_FIELDS:
+            getattr(layer.data, f)[:] = mj[f]
+        layer.data.time = mj["time"]
+        mujoco.mj_forward(layer.model, layer.data)
+    if ale is not None:
+        layer.ale.restoreState(ale)
+
+
+def get_env_state(env) -> list | None:
+    """The state of every gymnasium env inside a ``make_gym_env`` env, mid-episode (RNGs included), or None
+    when an env is not of a family known to be saved completely (then a resumed run restarts its episodes)."""
+    envs = vector_env(env).envs
+    if not all(type(e.unwrapped).__module__.startswith(_SAVABLE) for e in envs):
+        return None
+    return [[_layer_state(layer) for layer in _layers(e)] for e in envs]
+
+
+def set_env_state(env, state: list) -> None:
+    """Puts back what :func:`get_env_state` saved (into envs built by the same ``make_gym_env`` call)."""
+    for e, layers in zip(vector_env(env).envs, state, strict=True):
+        for layer, s in zip(_layers(e), layers, strict=True):
+            _set_layer_state(layer, s)

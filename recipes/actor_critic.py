@@ -17,6 +17,7 @@ recipe with a Gaussian policy.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from torchrl.objectives import A2CLoss
 from torchrl.objectives.utils import ValueEstimators
@@ -24,6 +25,7 @@ from torchrl.objectives.utils import ValueEstimators
 from envs.gym_envs import is_atari
 from recipes.common.config import check_unit, main
 from recipes.common.on_policy import PGConfig
+from recipes.common.on_policy import estimate_advantage as estimate  # A_t by GAE(γ, λ) with the current V
 from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", rollout_len=64, entropy_coef=0.0,
@@ -43,18 +45,14 @@ class Config(PGConfig):
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
 
+    PRESETS: ClassVar = {"book": {"classic control": BOOK_CLASSIC, "Atari": BOOK_ATARI}}
+
+    def env_family(self) -> str:
+        return "Atari" if is_atari(self.env) else "classic control"
+
     def validate(self) -> None:
         super().validate()
         check_unit(self, "gae_lambda")
-
-
-def book_settings(cfg: Config) -> dict:
-    return BOOK_ATARI if is_atari(cfg.env) else BOOK_CLASSIC
-
-
-def estimate(cfg: Config, data, loss) -> None:
-    """A_t by GAE(γ, λ) and value_target = A_t + V_w(s_t): a terminated step does not bootstrap, a truncated one does."""
-    loss.value_estimator(data)
 
 
 def make_loss(cfg: Config, actor, critic) -> A2CLoss:
@@ -64,12 +62,12 @@ def make_loss(cfg: Config, actor, critic) -> A2CLoss:
     return loss
 
 
-def train(cfg: Config, *, recipe: str = "actor_critic", continuous_only: bool = False, book=book_settings,
-          make_loss=make_loss, estimate=estimate) -> dict:
-    """Trains and returns the summary; a variant passes its own ``make_loss(cfg, actor, critic)`` or
-    ``estimate(cfg, data, loss)`` (chapter 10 passes continuous_only and its preset)."""
+def train(cfg: Config, *, recipe: str = "actor_critic", continuous_only: bool = False, make_loss=make_loss,
+          estimate=estimate, **components) -> dict:
+    """Trains and returns the summary; a variant passes its own ``make_loss(cfg, actor, critic)``,
+    ``estimate(cfg, data, loss)`` or any component of on_policy.train (chapter 10 passes continuous_only)."""
     return train_on_policy(cfg, recipe=recipe, make_loss=make_loss, estimate=estimate,
-                           continuous_only=continuous_only, book=book)
+                           continuous_only=continuous_only, **components)
 
 
 if __name__ == "__main__":

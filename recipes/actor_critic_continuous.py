@@ -14,6 +14,7 @@ actor_critic.py's (A2CLoss) with GAE λ 0.95 and an entropy bonus:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from recipes.actor_critic import Config as ActorCriticConfig
 from recipes.actor_critic import train as train_actor_critic
@@ -37,9 +38,14 @@ class Config(ActorCriticConfig):
     entropy_coef: float = 0.0
     total_frames: int = 200_000
 
+    PRESETS: ClassVar = {"book": {"continuous": BOOK}}
+
+    def env_family(self) -> str:
+        return "continuous"
+
 
 def train(cfg: Config) -> dict:
-    return train_actor_critic(cfg, recipe="actor_critic_continuous", continuous_only=True, book=lambda c: BOOK)
+    return train_actor_critic(cfg, recipe="actor_critic_continuous", continuous_only=True)
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ y = r + γ (1 − terminated) Q(s', argmax_a' Q(s', a'; θ); θ⁻). The only ch
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from torchrl.objectives import DQNLoss
 
@@ -21,11 +22,7 @@ CH8_ATARI = {**dqn.BOOK_ATARI, "epsilon_end": 0.01, "target_update_every": 5_000
 
 @dataclass
 class Config(dqn.Config):
-    pass
-
-
-def book_settings(cfg: dqn.Config) -> dict:
-    return CH8_ATARI if dqn.is_atari(cfg.env) else dqn.book_settings(cfg)
+    PRESETS: ClassVar = {"book": {"classic control": dqn.BOOK_CLASSIC, "Atari": CH8_ATARI}}
 
 
 def make_loss(cfg: dqn.Config, actor) -> DQNLoss:
@@ -33,7 +30,7 @@ def make_loss(cfg: dqn.Config, actor) -> DQNLoss:
 
 
 def train(cfg: Config, **components) -> dict:
-    return dqn.train(cfg, recipe="double_dqn", make_loss=make_loss, book=book_settings, **components)
+    return dqn.train(cfg, recipe="double_dqn", make_loss=make_loss, **components)
 
 
 if __name__ == "__main__":

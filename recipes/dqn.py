@@ -12,29 +12,43 @@ Algorithm (book 7.6), with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻)
     every `update_every` steps: sample a minibatch from D; θ ← θ − lr ∇θ (y − Q(s, a; θ))²
     every C updates: θ⁻ ← θ
 
-Variants swap one component (see double_dqn.py, prioritized_dqn.py, dueling_dqn.py):
-    train(cfg, make_loss=..., make_buffer=..., make_network=...)
+Variants swap one component (see double_dqn.py, prioritized_dqn.py, dueling_dqn.py, linear_q.py):
+    train(cfg, make_env=..., make_network=..., make_loss=..., make_buffer=..., make_optimizer=...,
+          make_collector=..., draw_minibatches=...)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, PrioritizedSampler, TensorDictReplayBuffer
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_env, obs_dim, require_discrete
+from envs.errors import ConfigError
+from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_gym_env, obs_dim, require_discrete
 from modules.networks import mlp_q_net, nature_cnn
+from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit, main
-from recipes.common.errors import ConfigError
-from recipes.common.learning import Attributes, LearningConfig, Trainer, apply_preset
+from recipes.common.learning import Attributes, LearningConfig, Trainer, gradient_step
 from recipes.common.seeding import seed_everything
+
+
+# The book's settings (book.md, chapter 7). Atari counts agent steps; one step is 4 emulator frames.
+BOOK_CLASSIC = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=100_000, learning_starts=10_000, hidden=(64, 64),
+                    update_every=2, frames_per_batch=2, target_update_every=200, epsilon_end=0.01,
+                    epsilon_decay_frames=100_000, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000,
+                    eval_epsilon=0.01)  # the naive variants (--no-replay or --no-target-network) evaluate with 0.05
+BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, learning_starts=50_000,
+                  update_every=4, frames_per_batch=4, target_update_every=2_500, epsilon_end=0.1,
+                  epsilon_decay_frames=1_000_000, max_grad_norm=None, total_frames=50_000_000 // ATARI_FRAME_SKIP,
+                  eval_every=250_000, checkpoint_every=250_000, checkpoint_buffer=False, buffer_storage="memmap",
+                  eval_epsilon=0.01)
+
 
 
 @dataclass
@@ -43,7 +57,7 @@ class Config(LearningConfig):
     """gymnasium id with discrete actions: CartPole-v1, MountainCar-v0, Acrobot-v1, or any ALE id (ALE/Pong-v5, ...)"""
     preset: Literal["cpu", "book"] = "cpu"
     """cpu: settings that learn CartPole in minutes; book: the book's settings for this env (classic or Atari)
-    for every option left at its default"""
+    for every option not given (listed below)"""
     replay: bool = True
     """experience replay D (--no-replay: learn online from the latest transitions, book 7.4/7.6)"""
     target_network: bool = True
@@ -83,6 +97,17 @@ class Config(LearningConfig):
     total_frames: int = 60_000
     eval_every: int = 4_000
 
+    PRESETS: ClassVar = {"book": {"classic control": BOOK_CLASSIC, "Atari": BOOK_ATARI}}
+
+    def env_family(self) -> str:
+        return "Atari" if is_atari(self.env) else "classic control"
+
+    def preset_values(self) -> dict:
+        values = super().preset_values()
+        if self.preset == "book" and not is_atari(self.env) and not (self.replay and self.target_network):
+            values = {**values, "eval_epsilon": 0.05}  # the book evaluates the naive variants with ε 0.05
+        return values
+
     def validate(self) -> None:
         super().validate()
         check_unit(self, "gamma")
@@ -105,27 +130,9 @@ class Config(LearningConfig):
             check_positive(self, "max_grad_norm")
 
 
-# The book's settings (book.md, chapter 7). Atari counts agent steps; one step is 4 emulator frames.
-BOOK_CLASSIC = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=100_000, learning_starts=10_000, hidden=(64, 64),
-                    update_every=2, frames_per_batch=2, target_update_every=200, epsilon_end=0.01,
-                    epsilon_decay_frames=100_000, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000)
-BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, learning_starts=50_000,
-                  update_every=4, frames_per_batch=4, target_update_every=2_500, epsilon_end=0.1,
-                  epsilon_decay_frames=1_000_000, max_grad_norm=None, total_frames=50_000_000 // ATARI_FRAME_SKIP,
-                  eval_every=250_000, checkpoint_every=250_000, checkpoint_buffer=False, buffer_storage="memmap",
-                  eval_epsilon=0.01)
-
-
 # Keys stored in D besides the observation: DQNLoss reads action, reward, done/terminated (life_lost on Atari).
 KEEP = ("action", ("next", "reward"), ("next", "done"), ("next", "terminated"), ("next", "truncated"),
         ("next", "life_lost"))
-
-
-def book_settings(cfg: Config) -> dict:
-    if is_atari(cfg.env):
-        return BOOK_ATARI
-    # the book evaluates DQN with ε 0.01 and the other three variants with 0.05
-    return {**BOOK_CLASSIC, "eval_epsilon": 0.01 if cfg.replay and cfg.target_network else 0.05}
 
 
 # --- components: each is a one-line swap for a variant ------------------------------------------
@@ -139,6 +146,21 @@ def make_loss(cfg: Config, actor: QValueActor) -> DQNLoss:
     return DQNLoss(actor, loss_function="l2", delay_value=cfg.target_network)
 
 
+def make_env(cfg: Config, *, train: bool = True):
+    """The training envs (num_envs, batched) or the evaluation envs (eval_episodes; raw Atari scores)."""
+    if train:
+        return make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions)
+    return make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False,
+                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+
+
+def replay_storage(cfg: Config, run_dir):
+    """Where D lives: in memory, or memmap files under <run-dir>/replay."""
+    if cfg.buffer_storage == "memmap":
+        return LazyMemmapStorage(cfg.buffer_size, scratch_dir=run_dir / "replay", existsok=True)
+    return LazyTensorStorage(cfg.buffer_size)
+
+
 def make_buffer(cfg: Config, run_dir):
     """D: uniform replay (Atari stores each 84×84 frame once, rebuilding the 4-frame stacks when sampling)."""
     if is_atari(cfg.env):
@@ -146,18 +168,18 @@ def make_buffer(cfg: Config, run_dir):
 
         return FrameStackReplay(cfg.buffer_size, cfg.num_envs, batch_size=cfg.batch_size,
                                 scratch_dir=run_dir / "replay" if cfg.buffer_storage == "memmap" else None)
-    storage = (LazyMemmapStorage(cfg.buffer_size, scratch_dir=run_dir / "replay", existsok=True)
-               if cfg.buffer_storage == "memmap" else LazyTensorStorage(cfg.buffer_size))
-    return TensorDictReplayBuffer(storage=storage)  # minibatch sizes are given at sampling (see minibatches)
+    return TensorDictReplayBuffer(storage=replay_storage(cfg, run_dir))  # minibatch sizes given at sampling
 
 
-def minibatches(buffer, batch_size: int, k: int):
-    """k minibatches from D for k consecutive updates. Uniform replay draws them in one call (D does not change
-    between the updates; one call costs what one minibatch costs); prioritized replay draws each one after the
-    previous update has changed the priorities."""
-    if isinstance(buffer.sampler, PrioritizedSampler):
-        return (buffer.sample(batch_size) for _ in range(k))
+def draw_minibatches(buffer, batch_size: int, k: int):
+    """k minibatches from D for k consecutive updates, drawn in one call: D does not change between the updates,
+    and one call costs what one minibatch costs (prioritized replay draws one per update instead)."""
     return buffer.sample(batch_size * k).split(batch_size)
+
+
+def make_collector(cfg: Config, env, policy, on_restart=()):
+    """The data source: a TorchRL Collector, frames_per_batch frames per batch."""
+    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
 
 
 def decay_epsilon(explore: EGreedyModule, frames: int) -> None:
@@ -171,19 +193,16 @@ def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
     return torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
 
 
-def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_loss=make_loss,
-          make_buffer=make_buffer, make_optimizer=make_optimizer, after_update=None, book=book_settings) -> dict:
-    """Trains and returns the summary. A variant swaps components; ``after_update(cfg, buffer, sample,
-    progress)`` runs after each gradient step (PER updates priorities there); ``book(cfg)`` gives --preset book."""
-    if cfg.preset == "book":
-        cfg = apply_preset(cfg, book(cfg))
+def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=make_network, make_loss=make_loss,
+          make_buffer=make_buffer, make_optimizer=make_optimizer, make_collector=make_collector,
+          draw_minibatches=draw_minibatches, after_update=None) -> dict:
+    """Trains and returns the summary. A variant swaps components; ``after_update(cfg, buffer, sample, frames)``
+    runs after each gradient step (PER updates priorities there)."""
     cfg.validate()
     num_actions = require_discrete(cfg.env, recipe)
     seed_everything(cfg.seed)
     atari = is_atari(cfg.env)
-    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions)
-    eval_env = make_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False,
-                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+    env, eval_env = make_env(cfg), make_env(cfg, train=False)
 
     in_key = "pixels" if atari else "observation"
     q_net = make_network(cfg, env, num_actions)  # Q(s, ·; θ)
@@ -207,15 +226,15 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
     target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every - 1) \
         if cfg.target_network else None
     optim = make_optimizer(cfg, loss_module.parameters())
+    evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video)
 
-    with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30) as tr:
+    with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
         buffer = make_buffer(cfg, tr.dir) if cfg.replay else None  # D
-        tr.track(loss=loss_module, optim=optim, explore=explore, buffer=buffer,
+        source = make_collector(cfg, env, policy)
+        tr.track(loss=loss_module, optim=optim, explore=explore, buffer=buffer, source=source,
                  target_sync=Attributes(target_sync, "counter") if target_sync else None)
-        collector = Collector(env, policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
-                              auto_register_policy_transforms=False)
         updates_per_batch = cfg.frames_per_batch // cfg.update_every if cfg.replay else 1
-        for data in tr.batches(collector):
+        for data in tr.batches(source):
             data = data.select(*KEEP, in_key, ("next", in_key), strict=False)  # what D needs (Atari: 7 KB/step)
             if buffer is not None:
                 buffer.extend(data if atari else data.reshape(-1))  # store (s, a, r, s') in D
@@ -223,17 +242,13 @@ def train(cfg: Config, *, recipe: str = "dqn", make_network=make_network, make_l
             if not ready:
                 continue
             decay_epsilon(explore, data.numel())  # ε decays once learning has started
-            batches = minibatches(buffer, cfg.batch_size, updates_per_batch) if buffer is not None else [
+            batches = draw_minibatches(buffer, cfg.batch_size, updates_per_batch) if buffer is not None else [
                 data.reshape(-1)]  # no replay: learn from the latest transitions
             for sample in batches:
                 # ---- the update: θ ← θ − lr ∇θ (y − Q(s, a; θ))² on a minibatch ----------------------
                 loss = loss_module(sample)["loss"]
                 tr.check_finite(loss)
-                optim.zero_grad()
-                loss.backward()
-                if cfg.max_grad_norm is not None:
-                    torch.nn.utils.clip_grad_norm_(loss_module.parameters(), cfg.max_grad_norm)
-                optim.step()
+                gradient_step(optim, loss, loss_module.parameters(), cfg.max_grad_norm)
                 if target_sync is not None:
                     target_sync.step()
                 if after_update is not None:

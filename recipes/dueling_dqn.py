@@ -18,7 +18,7 @@ from recipes.common.config import main
 
 
 @dataclass
-class Config(dqn.Config):
+class Config(double_dqn.Config):
     pass
 
 
@@ -28,7 +28,7 @@ def make_network(cfg: dqn.Config, env, num_actions: int):
 
 def train(cfg: Config, **components) -> dict:
     return dqn.train(cfg, recipe="dueling_dqn", make_network=make_network, make_loss=double_dqn.make_loss,
-                     book=double_dqn.book_settings, **components)
+                     **components)
 
 
 if __name__ == "__main__":

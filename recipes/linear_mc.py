@@ -47,11 +47,11 @@ from torchrl.objectives.value.functional import reward2go
 
 from envs.book_mdps import BOOK_MDPS
 from envs.factory import check_mdp
-from envs.gym_envs import make_env, require_discrete
+from envs.gym_envs import make_gym_env, require_discrete
 from modules.tabular.policies import epsilon_greedy, linear_epsilon
 from modules.tabular.returns import discounted_returns
 from recipes.common.config import check_int, check_positive, check_unit, main
-from recipes.common.errors import ConfigError
+from envs.errors import ConfigError
 from recipes.common.learning import LearningConfig, Trainer, apply_preset
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
@@ -161,8 +161,8 @@ def train_gym(cfg: Config) -> dict:
         raise ConfigError("features", cfg.features, f"is for finite MDPs; {cfg.env} uses tile coding")
     num_actions = require_discrete(cfg.env, "linear_mc")
     seed_everything(cfg.seed)
-    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed)
-    eval_env = make_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, render=cfg.save_video)
+    env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed)
+    eval_env = make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, render=cfg.save_video)
     q_net = make_network(cfg, env, num_actions)  # Q(s, ·; w) = Σ_{i ∈ tiles(s)} w[i, ·], w = 0
     actor = QValueActor(q_net, in_keys=["observation"], spec=env.action_spec)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,

@@ -27,7 +27,7 @@ seeds 0-4: evaluation 500, 500, 490, 500, 434, training return of the last 20k f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import gymnasium as gym
 import numpy as np
@@ -37,7 +37,12 @@ from envs.gym_envs import check_env_id
 from modules.tile_coding import CARTPOLE_HIGH, CARTPOLE_LOW, MAX_TILES, LinearQ, TileCoder
 from recipes import dqn
 from recipes.common.config import check_int, main
-from recipes.common.errors import ConfigError
+from envs.errors import ConfigError
+
+
+# The book's linear_q_cartpole.py: one env, an update after every step, 50 iterations × 2e4 steps.
+BOOK = dict(num_envs=1, frames_per_batch=1, lr=0.0025, gamma=0.99, epsilon_start=1.0, epsilon_end=0.05,
+            epsilon_decay_frames=100_000, total_frames=1_000_000, eval_every=20_000, checkpoint_every=100_000)
 
 
 @dataclass
@@ -75,6 +80,11 @@ class Config(dqn.Config):
     total_frames: int = 100_000
     eval_every: int = 10_000
 
+    PRESETS: ClassVar = {"book": {"classic control": BOOK}}
+
+    def preset_values(self) -> dict:
+        return BOOK if self.preset == "book" else {}  # whatever the env; the evaluation stays greedy
+
     def validate(self) -> None:
         super().validate()
         check_int(self, "num_tilings")
@@ -83,14 +93,6 @@ class Config(dqn.Config):
             raise ConfigError("max_grad_norm", self.max_grad_norm,
                               "linear Q-learning takes sparse gradients, which cannot be clipped; leave it none")
 
-
-# The book's linear_q_cartpole.py: one env, an update after every step, 50 iterations × 2e4 steps.
-BOOK = dict(num_envs=1, frames_per_batch=1, lr=0.0025, gamma=0.99, epsilon_start=1.0, epsilon_end=0.05,
-            epsilon_decay_frames=100_000, total_frames=1_000_000, eval_every=20_000, checkpoint_every=100_000)
-
-
-def book_settings(cfg: Config) -> dict:
-    return BOOK
 
 
 def observation_range(env_id: str) -> tuple[list[float], list[float]]:
@@ -129,7 +131,7 @@ def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
 
 def train(cfg: Config, **components) -> dict:
     components = {"make_network": make_network, "make_optimizer": make_optimizer, **components}
-    return dqn.train(cfg, recipe="linear_q", book=book_settings, **components)
+    return dqn.train(cfg, recipe="linear_q", **components)
 
 
 if __name__ == "__main__":

@@ -37,10 +37,10 @@ from torchrl.modules import MLP, ValueOperator
 from torchrl.objectives.value.functional import reward2go
 
 from envs.book_mdps import BOOK_MDPS
-from envs.gym_envs import check_env_id, make_env, obs_dim
+from envs.gym_envs import check_env_id, make_gym_env, obs_dim
 from modules.tabular import dp
 from recipes.common.config import RunConfig, check_int, check_positive, check_unit, main
-from recipes.common.errors import ConfigError, TrainingError
+from envs.errors import ConfigError, TrainingError
 from recipes.common.plots import line_plot
 from recipes.common.report import format_table
 from recipes.common.run import Run
@@ -92,7 +92,7 @@ def build(cfg: Config):
         env = TransformedEnv(mdp.to_env(batch_size=episodes_of(cfg), seed=cfg.seed), ActionMask())
         return env, mdp, lambda s: F.one_hot(s, mdp.num_states).float(), mdp.num_states
     check_env_id(cfg.env)  # a ConfigError for unknown ids
-    env = make_env(cfg.env, num_envs=episodes_of(cfg), seed=cfg.seed)
+    env = make_gym_env(cfg.env, num_envs=episodes_of(cfg), seed=cfg.seed)
     k = env.observation_spec["observation"].ndim - env.batch_dims  # dimensions of one observation
     return env, None, lambda obs: obs.float().flatten(-k), obs_dim(env)
 

@@ -20,16 +20,15 @@ Discrete, continuous and Atari action spaces come from the env's specs (modules/
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.utils import ValueEstimators
 
 from envs.gym_envs import is_atari, is_mujoco
-from recipes.actor_critic import estimate  # A_t by GAE(γ, λ) with the current V, as in actor-critic
 from recipes.common.config import check_unit, main
-from recipes.common.learning import apply_preset
-from recipes.common.on_policy import PGConfig
+from recipes.common.on_policy import PGConfig, update_on_batch
+from recipes.common.on_policy import estimate_advantage as estimate  # A_t by GAE(γ, λ) with the current V
 from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, shared=True, hidden=(64, 64, 64), activation="relu", lr=2.5e-4, entropy_coef=0.01,
@@ -45,6 +44,7 @@ BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="ta
 # CPU settings for MuJoCo: 64 envs × 32 steps = 2048 frames per batch, 10 epochs of 64-frame minibatches with A_t
 # re-estimated before each, rewards scaled by the return's std, lr annealed, no advantage standardisation
 # (HalfCheetah-v5 1M: 4,600+ on 2 seeds, README); 64 envs also amortise TorchRL's per-step cost
+CLASSIC = ("CartPole", "Acrobot", "MountainCar", "LunarLander")  # the book's discrete tasks; others: continuous
 CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
                   entropy_coef=0.0, value_coef=0.25, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True,
                   lr_anneal=True, recompute_advantage=True, normalize_advantage=False, total_frames=1_000_000,
@@ -71,6 +71,16 @@ class Config(PGConfig):
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
 
+    PRESETS: ClassVar = {"cpu": {"MuJoCo": CPU_MUJOCO},
+                         "book": {"classic control": BOOK_CLASSIC, "Atari": BOOK_ATARI, "continuous": BOOK_CONTINUOUS}}
+
+    def env_family(self) -> str:
+        if is_atari(self.env):
+            return "Atari"
+        if self.preset == "cpu":
+            return "MuJoCo" if is_mujoco(self.env) else "classic control"
+        return "classic control" if self.env.startswith(CLASSIC) else "continuous"
+
     def validate(self) -> None:
         super().validate()
         check_unit(self, "gae_lambda")
@@ -84,12 +94,6 @@ def clip_epsilon(cfg: Config, frames: int) -> float:
     return cfg.clip_epsilon + progress * (cfg.clip_epsilon_end - cfg.clip_epsilon)
 
 
-def book_settings(cfg: Config) -> dict:
-    if is_atari(cfg.env):
-        return BOOK_ATARI
-    return BOOK_CLASSIC if cfg.env.startswith(("CartPole", "Acrobot", "MountainCar", "LunarLander")) else BOOK_CONTINUOUS
-
-
 def make_loss(cfg: Config, actor, critic) -> ClipPPOLoss:
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_bonus=cfg.entropy_coef > 0,
                        entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef, loss_critic_type="l2")
@@ -101,13 +105,18 @@ def set_clip(cfg: Config, loss: ClipPPOLoss, frames: int) -> None:
     loss.clip_epsilon.fill_(clip_epsilon(cfg, frames))
 
 
-def train(cfg: Config, *, make_loss=make_loss, estimate=estimate, before_update=set_clip) -> dict:
-    """Trains and returns the summary; a variant passes its own ``make_loss(cfg, actor, critic)``,
-    ``estimate(cfg, data, loss)`` or schedule ``before_update(cfg, loss, frames)``."""
-    if cfg.preset == "cpu" and is_mujoco(cfg.env):
-        cfg = apply_preset(cfg, CPU_MUJOCO)
-    return train_on_policy(cfg, recipe="ppo", make_loss=make_loss, estimate=estimate, book=book_settings,
-                           before_update=before_update)
+def update(cfg: Config, data, loss: ClipPPOLoss, optim, frames: int, *, check=None) -> dict:
+    """PPO's update on one batch [N, T] (e.g. one a learner received from actors): ε set for ``frames``, then
+    K epochs of minibatch steps with A_t estimated by GAE (re-estimated per epoch with --recompute-advantage)."""
+    set_clip(cfg, loss, frames)
+    return update_on_batch(cfg, data, loss, optim, estimate=estimate, check=check)
+
+
+def train(cfg: Config, *, make_loss=make_loss, estimate=estimate, before_update=set_clip, **components) -> dict:
+    """Trains and returns the summary; a variant may swap the loss, the advantage estimate, the clip-ε schedule
+    ``before_update(cfg, loss, frames)`` or any component of on_policy.train."""
+    return train_on_policy(cfg, recipe="ppo", make_loss=make_loss, estimate=estimate, before_update=before_update,
+                           **components)
 
 
 if __name__ == "__main__":

@@ -11,10 +11,9 @@ The only change from recipes/double_dqn.py is the replay buffer plus its priorit
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictPrioritizedReplayBuffer
+from torchrl.data import TensorDictPrioritizedReplayBuffer
 
 from envs.gym_envs import is_atari
 from recipes import double_dqn, dqn
@@ -22,13 +21,18 @@ from recipes.common.config import check_int, check_unit, main
 
 
 @dataclass
-class Config(dqn.Config):
+class Config(double_dqn.Config):
     alpha: float = 0.6
     """α: how strongly priorities shape sampling (0 = uniform)"""
     beta_start: float = 0.4
     """β_0: importance-sampling correction at the start; β rises linearly to 1 over --beta-frames"""
     beta_frames: int | None = None
     """frames over which β rises from β_0 to 1 (default: --total-frames; give it to --resume a run with more frames)"""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.beta_frames is None:  # resolved here so that config.json and the checkpoint record it
+            self.beta_frames = self.total_frames
 
     def validate(self) -> None:
         super().validate()
@@ -45,10 +49,13 @@ def make_buffer(cfg: Config, run_dir):
         return FrameStackReplay(cfg.buffer_size, cfg.num_envs, batch_size=cfg.batch_size, prioritized=True,
                                 alpha=cfg.alpha, beta=cfg.beta_start,
                                 scratch_dir=run_dir / "replay" if cfg.buffer_storage == "memmap" else None)
-    storage = (LazyMemmapStorage(cfg.buffer_size, scratch_dir=run_dir / "replay", existsok=True)
-               if cfg.buffer_storage == "memmap" else LazyTensorStorage(cfg.buffer_size))
-    return TensorDictPrioritizedReplayBuffer(alpha=cfg.alpha, beta=cfg.beta_start, storage=storage,
+    return TensorDictPrioritizedReplayBuffer(alpha=cfg.alpha, beta=cfg.beta_start, storage=dqn.replay_storage(cfg, run_dir),
                                              batch_size=cfg.batch_size, priority_key="td_error")
+
+
+def draw_minibatches(buffer, batch_size: int, k: int):
+    """One minibatch per update, each drawn after the previous update has changed the priorities."""
+    return (buffer.sample(batch_size) for _ in range(k))
 
 
 def update_priorities(cfg: Config, buffer, sample, frames: int) -> None:
@@ -59,12 +66,9 @@ def update_priorities(cfg: Config, buffer, sample, frames: int) -> None:
 
 
 def train(cfg: Config, **components) -> dict:
-    if cfg.preset == "book":
-        cfg = dqn.apply_preset(cfg, double_dqn.book_settings(cfg))
-    if cfg.beta_frames is None:  # resolved here so that config.json and the checkpoint record it
-        cfg = dataclasses.replace(cfg, beta_frames=cfg.total_frames)
-    return dqn.train(cfg, recipe="prioritized_dqn", make_loss=double_dqn.make_loss, make_buffer=make_buffer,
-                     after_update=update_priorities, book=double_dqn.book_settings, **components)
+    components = {"make_loss": double_dqn.make_loss, "make_buffer": make_buffer, "draw_minibatches": draw_minibatches,
+                  "after_update": update_priorities, **components}
+    return dqn.train(cfg, recipe="prioritized_dqn", **components)
 
 
 if __name__ == "__main__":

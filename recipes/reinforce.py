@@ -12,23 +12,10 @@ Every batch updates θ once on all the episodes that ended in it (the book: one 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from modules.pg_losses import PolicyGradientLoss, gamma_t, mc_returns
 from recipes.common.config import main
-from recipes.common.on_policy import PGConfig
+from recipes.common.on_policy import MonteCarloPGConfig as Config
 from recipes.common.on_policy import train as train_on_policy
-
-BOOK = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", normalize_advantage=False,
-            max_grad_norm=None, rollout_len=64, total_frames=1_000_000, eval_every=20_000)
-
-
-@dataclass
-class Config(PGConfig):
-    discount_weight: bool = True
-    """weight step t by γ^t, as the book's pseudocode (--no-discount-weight: G_t alone, the common practice)"""
-    lr: float = 2e-3
-    rollout_len: int = 128
 
 
 def estimate(cfg: Config, data, loss) -> None:
@@ -44,7 +31,7 @@ def make_loss(cfg: Config, actor, critic):
 
 def train(cfg: Config, *, make_loss=make_loss, estimate=estimate) -> dict:
     return train_on_policy(cfg, recipe="reinforce", make_loss=make_loss, estimate=estimate, episodes=True,
-                           critic=False, book=lambda c: BOOK)
+                           critic=False)
 
 
 if __name__ == "__main__":

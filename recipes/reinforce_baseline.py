@@ -14,19 +14,12 @@ ReinforceLoss gives −log π · δ and the value loss (V_w − G_t)².
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from torchrl.objectives import ReinforceLoss
 
 from modules.pg_losses import gamma_t, mc_returns
 from recipes.common.config import main
+from recipes.common.on_policy import MonteCarloPGConfig as Config
 from recipes.common.on_policy import train as train_on_policy
-from recipes.reinforce import BOOK, Config as ReinforceConfig
-
-
-@dataclass
-class Config(ReinforceConfig):
-    pass
 
 
 def estimate(cfg: Config, data, loss) -> None:
@@ -44,7 +37,7 @@ def make_loss(cfg: Config, actor, critic):
 
 def train(cfg: Config, *, make_loss=make_loss, estimate=estimate) -> dict:
     return train_on_policy(cfg, recipe="reinforce_baseline", make_loss=make_loss, estimate=estimate,
-                           episodes=True, book=lambda c: BOOK)
+                           episodes=True)
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from modules.tabular import td
 from recipes.common.config import check_int, check_positive, main
-from recipes.common.errors import ConfigError
+from envs.errors import ConfigError
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
 from recipes.common.tabular import (SamplingConfig, budgets_tensor, build_env, mean_over_runs, reference_values,

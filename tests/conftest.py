@@ -6,9 +6,10 @@ import sys
 from pathlib import Path
 
 import pytest
-import torch
 
-torch.set_num_threads(1)
+from recipes.common.config import configure_process
+
+configure_process()  # what the CLI entry does: one torch thread, headless MuJoCo rendering, quiet TorchRL logs
 os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
 

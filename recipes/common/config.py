@@ -3,18 +3,32 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 from dataclasses import dataclass
-from typing import Callable, Literal, TypeVar
+from pathlib import Path
+from typing import Callable, ClassVar, Literal, TypeVar
 
-from recipes.common.errors import ConfigError, TrainingError
+from envs.errors import ConfigError, TrainingError
 
 C = TypeVar("C")
+
+# Options that may differ between a run and its resumption (they do not change what is computed).
+RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return")
 
 
 @dataclass
 class RunConfig:
-    """Options every recipe has."""
+    """Options every recipe has.
+
+    Presets: a config with a ``preset`` field takes, at construction, the preset's value of every option that was
+    not passed to the constructor (``Config(preset="book", lr=1e-3)`` keeps lr = 1e-3 and takes the book's value
+    of the rest). ``PRESETS`` maps preset → env family → values; ``preset_values()`` picks them (recipes with
+    other rules override it). The object then holds the effective values, which config.json records;
+    ``dataclasses.replace`` passes every field, so it never re-applies a preset.
+    """
+
+    PRESETS: ClassVar[dict[str, dict[str, dict]]] = {}
 
     seed: int = 0
     """random seed; the same seed gives the same results, bit for bit, on the same machine"""
@@ -24,6 +38,30 @@ class RunConfig:
     """metrics logger; wandb always runs offline (upload later with `wandb sync <run-dir>/wandb/offline-run-*`)"""
     quiet: bool = False
     """print nothing but errors: no tables, no progress bars"""
+
+    def __new__(cls, *args, **kwargs):
+        self = super().__new__(cls)
+        if args:  # positional arguments are fields in declaration order
+            kwargs = {**dict(zip((f.name for f in dataclasses.fields(cls)), args)), **kwargs}
+        object.__setattr__(self, "_passed", frozenset(kwargs))
+        return self
+
+    def __post_init__(self) -> None:
+        passed = self.__dict__.pop("_passed", frozenset())
+        for name, value in self.preset_values().items():
+            if name not in passed:
+                setattr(self, name, value)
+
+    def env_family(self) -> str:
+        """The env family a preset's values depend on (see envs/gym_envs.env_family)."""
+        from envs.gym_envs import env_family
+
+        return env_family(self.env)
+
+    def preset_values(self) -> dict:
+        """The values this config's preset sets for its env (empty without a preset)."""
+        preset = getattr(self, "preset", None)
+        return self.PRESETS.get(preset, {}).get(self.env_family(), {}) if self.PRESETS.get(preset) else {}
 
     def validate(self) -> None:
         """Raises ConfigError for the first invalid option (subclasses extend it)."""
@@ -81,6 +119,19 @@ def resolved(cfg) -> dict:
 
 
 # --- CLI ---------------------------------------------------------------------------------------
+def configure_process() -> None:
+    """The process-wide settings of a run, made once by the CLI entry (and by tests/conftest.py)."""
+    import logging
+    import os
+
+    import torch
+
+    torch.set_num_threads(1)  # more threads make small-tensor work slower on this kind of machine
+    if not os.environ.get("DISPLAY"):
+        os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
+    logging.getLogger("torchrl").setLevel(logging.WARNING)  # TorchRL logs spec checks at INFO on every env build
+
+
 def given_options(argv: list[str], config_cls) -> frozenset[str]:
     """Field names set on the command line: ``--total-frames 5`` and ``--no-replay`` give total_frames, replay."""
     fields = {f.name for f in dataclasses.fields(config_cls)}
@@ -92,16 +143,50 @@ def given_options(argv: list[str], config_cls) -> frozenset[str]:
     return frozenset(names & fields)
 
 
+def saved_options(config_cls, run_dir: str) -> dict:
+    """The options recorded in ``run_dir``/config.json (lists back to tuples), for --resume RUN_DIR alone."""
+    path = Path(run_dir) / "config.json"
+    if not path.is_file():
+        return {}
+    try:
+        saved = json.loads(path.read_text())
+    except (OSError, ValueError) as e:
+        raise ConfigError("resume", run_dir, f"its config.json is unreadable ({type(e).__name__})") from None
+    fields = {f.name for f in dataclasses.fields(config_cls)}
+    return {k: tuple(v) if isinstance(v, list) else v for k, v in saved.items() if k in fields}
+
+
+def from_command_line(config_cls: type[C], argv: list[str], parsed: C) -> C:
+    """The config a command line means: the options it gives, the preset's values for the rest (or, with
+    --resume RUN_DIR, the run's recorded options, where a given flag must agree unless it is run control)."""
+    given = {k: getattr(parsed, k) for k in given_options(argv, config_cls)}
+    resume = given.get("resume")
+    saved = saved_options(config_cls, resume) if resume else {}
+    return config_cls(**{**{k: v for k, v in saved.items() if k != "resume"}, **given})
+
+
+def preset_help(config_cls) -> str:
+    """What each preset sets, per env family, for --help."""
+    lines = []
+    for preset, families in config_cls.PRESETS.items():
+        for family, values in families.items():
+            shown = ", ".join(f"{k}={v}" for k, v in values.items())
+            lines.append(f"  --preset {preset}, {family}: {shown}")
+    if not lines:
+        return ""
+    return ("\n\nPresets (each sets the options not given on the command line; the help's defaults are the "
+            "preset-free values):\n" + "\n".join(lines))
+
+
 def main(config_cls: type[C], train: Callable[[C], object], description: str | None = None) -> None:
     """``python -m recipes.<name>``: parse flags into ``config_cls``, run ``train``; user errors exit 2."""
-    import torch
     import tyro
 
-    torch.set_num_threads(1)  # more threads make small-tensor work slower on this kind of machine
-    cfg = tyro.cli(config_cls, description=description)
-    cfg._given = given_options(sys.argv[1:], config_cls)  # presets leave these alone, even when equal to a default
+    configure_process()
+    argv = sys.argv[1:]
+    parsed = tyro.cli(config_cls, description=(description or "") + preset_help(config_cls), args=argv)
     try:
-        train(cfg)
+        train(from_command_line(config_cls, argv, parsed))
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)

@@ -1,22 +1,29 @@
-"""What every learning recipe (Parts II-IV) shares: options, evaluation, checkpoints and resume, the NaN guard,
-the summary and the learning curve. A recipe keeps its algorithm; this file keeps the plumbing.
+"""The run loop of every learning recipe (Parts II-IV): counters, the evaluation/checkpoint/log schedule, the
+NaN guard, exact resume, summary.json and the learning curve. Where data comes from and how a policy is judged
+are injected, so the same loop drives a local Collector, Ray actors or self-play games.
 
-    with Trainer("dqn", cfg, eval_env=..., eval_policy=...) as tr:
-        tr.track(loss=loss_module, optim=optim, explore=egreedy, buffer=buffer)  # what a checkpoint holds
-        for data in tr.batches(collector):     # evaluates, logs and checkpoints between batches
-            ...                                # the algorithm's update
-            tr.check_finite(loss)              # NaN/inf stops the run, naming the step
+    with Trainer("dqn", cfg, evaluate=ReturnEvaluator(actor, eval_env, episodes=10, seed=cfg.seed)) as tr:
+        tr.track(loss=loss_module, optim=optim, source=source)   # what a checkpoint holds
+        for data in tr.batches(source):       # evaluates, logs and checkpoints between batches
+            ...                               # the algorithm's update
+            tr.check_finite(loss)             # NaN/inf stops the run, naming the step
         return tr.finish()
 
-Determinism across a crash: a checkpoint is written between batches, and right after it the training envs
-start new episodes from seeds derived from (seed, frames). A resumed run restores the checkpoint and starts
-the same episodes, so it continues exactly as the uninterrupted run would (tests/recipes/test_resume.py).
+The two injected pieces:
+    source    next() → a batch; state_dict()/load_state_dict() (exact resume); optional: frames(batch) (default
+              batch.numel()), episode_returns(batch) (training returns for the curve), close()
+    evaluate  evaluate(k) → {metric: value, ...} for the k-th evaluation (k = 0, 1, ...), e.g. {"return": 480.2} or
+              {"win_rate": 0.8, "elo": 1250}; ``metric`` names the headline one; a "video" entry (a list of
+              frames) is written to <run-dir>/videos and logged
+
+Determinism across a crash: a checkpoint is written between batches with everything the run depends on (the
+tracked state, the source's state, the global RNGs); a resumed run restores it and continues exactly as the
+uninterrupted run would (tests/recipes/test_resume.py).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import logging
 import math
 import random
 import time
@@ -25,17 +32,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from envs.errors import ConfigError, TrainingError
 from recipes.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from recipes.common.config import RunConfig, check_int, resolved
-from recipes.common.errors import ConfigError, TrainingError
+from recipes.common.config import RUN_CONTROL, RunConfig, check_int, resolved
 from recipes.common.run import Run
-
-logging.getLogger("torchrl").setLevel(logging.WARNING)  # TorchRL logs spec checks at INFO on every env build
-
-# Options that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return")
 
 
 @dataclass
@@ -51,11 +52,12 @@ class LearningConfig(RunConfig):
     eval_episodes: int = 10
     """episodes per evaluation, on separate environments, greedy/deterministic policy"""
     checkpoint_every: int = 50_000
-    """write <run-dir>/checkpoint.pt every this many frames, and at the end (atomically)"""
+    """write <run-dir>/checkpoint.pt every this many frames, and at the end (atomically; training envs keep their episodes)"""
     checkpoint_buffer: bool = True
     """include the replay buffer in checkpoints (exact resume; turn off for a 1M-frame Atari buffer)"""
     resume: str | None = None
-    """continue the run in this run directory from its checkpoint (same options; --total-frames may grow)"""
+    """continue the run in this run directory from its checkpoint, with the options in its config.json (a flag
+    given beside it must agree, except run-control ones such as a larger --total-frames)"""
     save_video: bool = False
     """record the first episode of each evaluation to <run-dir>/videos/*.mp4 (and to wandb)"""
     stop_return: float | None = None
@@ -81,42 +83,13 @@ def _set_rng_state(state: dict) -> None:
     random.setstate(state["python"])
 
 
-@torch.no_grad()
-def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None) -> list[float]:
-    """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
-
-    ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
-    untouched (an ε > 0 evaluation policy draws from a forked stream). ``video`` collects env 0's frames.
-    """
-    from envs.gym_envs import vector_env
-
-    env.set_seed(seed)
-    forget_last_step(env)
-    td = env.reset()
-    returns = torch.full((episodes,), float("nan"))
-    finished = torch.zeros(episodes, dtype=torch.bool)
-    with torch.random.fork_rng(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        torch.manual_seed(seed)
-        while not finished.all():
-            if video is not None and not finished[0]:
-                video.append(vector_env(env).envs[0].render())
-            td, td_next = env.step_and_maybe_reset(policy(td))
-            done = td["next", "done"].reshape(episodes) & ~finished
-            returns[done] = td["next", "episode_reward"].reshape(episodes)[done]
-            finished |= done
-            td = td_next
-    return returns.tolist()
-
-
-def forget_last_step(env) -> None:
-    """Makes the next ``env.reset()`` a full reset. TorchRL 0.14.1's VecGymEnvTransform reads a reset without
-    "_reset" as a reset of the envs that were done at the last step and writes the last step's observations back
-    for all envs (stale ones for the envs that were not done, while gymnasium did reset them)."""
-    from torchrl.envs.transforms import VecGymEnvTransform
-
-    for t in env.transform.modules() if hasattr(env, "transform") else ():
-        if isinstance(t, VecGymEnvTransform):
-            t._memo.clear()
+def gradient_step(optim: torch.optim.Optimizer, loss: torch.Tensor, params, max_grad_norm: float | None) -> None:
+    """θ ← optimiser step on ∇θ loss, with the gradient norm clipped to ``max_grad_norm`` (None: not clipped)."""
+    optim.zero_grad()
+    loss.backward()
+    if max_grad_norm is not None:
+        torch.nn.utils.clip_grad_norm_(params, max_grad_norm)
+    optim.step()
 
 
 def write_video(path: Path, frames: list, fps: int) -> Path:
@@ -127,17 +100,17 @@ def write_video(path: Path, frames: list, fps: int) -> Path:
     return path
 
 
+def _next_multiple(every: int, frames: int) -> int:
+    return (frames // every + 1) * every
+
+
 class Trainer:
     """Run directory, logger, evaluation schedule, checkpoints/resume and the summary of a learning recipe."""
 
-    def __init__(self, recipe: str, cfg: LearningConfig, *, eval_env, eval_policy, env_seed_fn=None,
-                 video_fps: int = 30, extra_summary=None, before_eval=None, on_new_episodes=None):
+    def __init__(self, recipe: str, cfg: LearningConfig, *, evaluate, metric: str = "return", video_fps: int = 30):
         cfg.validate()
         self.recipe, self.cfg = recipe, cfg
-        self.eval_env, self.eval_policy, self.video_fps = eval_env, eval_policy, video_fps
-        self.before_eval = before_eval  # e.g. give the eval env the training observation statistics
-        self.on_new_episodes = on_new_episodes  # e.g. forget unfinished episodes (the envs restart theirs)
-        self.extra_summary = extra_summary
+        self.evaluate, self.metric, self.video_fps = evaluate, metric, video_fps
         if cfg.resume:
             run_dir = Path(cfg.resume)
             if not (run_dir / "checkpoint.pt").is_file():
@@ -165,7 +138,8 @@ class Trainer:
 
     # --- checkpoint content ------------------------------------------------------------------
     def track(self, **stateful) -> None:
-        """Objects with state_dict()/load_state_dict() that a checkpoint holds (networks, optimiser, ε, buffer)."""
+        """Objects with state_dict()/load_state_dict() that a checkpoint holds (networks, optimiser, ε, buffer,
+        the data source)."""
         self.tracked.update({k: v for k, v in stateful.items() if v is not None})
 
     def _meta(self) -> dict:
@@ -195,87 +169,67 @@ class Trainer:
 
     def _restore(self) -> None:
         state = self._saved
+        t = state["trainer"]
+        self.frames, self.updates, self.wall_before = t["frames"], t["updates"], t["wall"]
         for name, obj in self.tracked.items():
             if name in state:
                 obj.load_state_dict(state[name])
-        t = state["trainer"]
-        self.frames, self.updates, self.wall_before = t["frames"], t["updates"], t["wall"]
         self.eval_history = [tuple(x) for x in t["eval_history"]]
         self.train_returns = [tuple(x) for x in t["train_returns"]]
         _set_rng_state(t["rng"])
-        every = self.cfg.eval_every, self.cfg.checkpoint_every
-        self._next_eval = (self.frames // every[0] + 1) * every[0]
-        self._next_ckpt = (self.frames // every[1] + 1) * every[1]
+        self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
+        self._next_ckpt = _next_multiple(self.cfg.checkpoint_every, self.frames)
         self.run.print(f"resumed {self.dir} at {self.frames} frames")
 
-    def _new_episodes(self, collector) -> None:
-        """Training envs start fresh episodes from seeds fixed by (seed, frames): the resume point."""
-        collector.set_seed(self.cfg.seed * 1_000_003 + self.frames)
-        forget_last_step(collector.env)
-        collector.reset()
-        if self.on_new_episodes is not None:
-            self.on_new_episodes()
-
     # --- the loop ------------------------------------------------------------------------------
-    def batches(self, collector):
-        """Yields the collector's batches until ``total_frames``; between batches evaluates, logs, checkpoints.
-        ``on_new_episodes()`` runs whenever the envs restart their episodes (at the start and after checkpoints)."""
+    def batches(self, source):
+        """Yields the source's batches until ``total_frames``; between batches evaluates, logs, checkpoints."""
         if self.cfg.resume:
             self._restore()
         if self.frames >= self.cfg.total_frames or self.solved:
             return
-        self._new_episodes(collector)
+        frames_of = getattr(source, "frames", None) or (lambda batch: batch.numel())
+        returns_of = getattr(source, "episode_returns", None)
         with self.run.progress(self.cfg.total_frames, "frames", unit="frame") as bar:
             bar.update(self.frames)
-            for data in collector:
+            while True:
+                data = source.next()
                 yield data
-                n = data.numel()
+                n = frames_of(data)
                 self.frames += n
                 bar.update(n)
-                self._record_train_returns(data)
+                if returns_of is not None:
+                    self._record_train_returns(returns_of(data))
                 if self.frames >= self._next_eval or self.frames >= self.cfg.total_frames:
                     self._evaluate()
-                    bar.set_postfix(eval_return=f"{self.eval_history[-1][1]:.1f}")
-                    self._next_eval += self.cfg.eval_every * max(1, math.ceil(
-                        (self.frames - self._next_eval + 1) / self.cfg.eval_every))
+                    bar.set_postfix({f"eval_{self.metric}": f"{self.eval_history[-1][1]:.1f}"})
+                    self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
                 if self.frames >= self.cfg.total_frames or self.solved:
                     break
                 if self.frames >= self._next_ckpt:
                     self.save()
-                    self._next_ckpt += self.cfg.checkpoint_every * max(1, math.ceil(
-                        (self.frames - self._next_ckpt + 1) / self.cfg.checkpoint_every))
-                    self._new_episodes(collector)
-        collector.shutdown()
+                    self._next_ckpt = _next_multiple(self.cfg.checkpoint_every, self.frames)
+        self._source = source  # closed by finish(), after the final checkpoint (which holds its state)
 
     @property
     def solved(self) -> bool:
         stop = self.cfg.stop_return
         return stop is not None and bool(self.eval_history) and self.eval_history[-1][1] >= stop
 
-    def _record_train_returns(self, data) -> None:
-        done = data["next", "done"].squeeze(-1)
-        if done.any():
-            rets = data["next", "episode_reward"].squeeze(-1)[done]
-            for r in rets.tolist():
-                self.train_returns.append((self.frames, r))
-            self.run.log({"train/episode_return": float(rets.mean())}, step=self.frames)
+    def _record_train_returns(self, returns: list[float]) -> None:
+        if returns:
+            self.train_returns.extend((self.frames, r) for r in returns)
+            self.run.log({"train/episode_return": sum(returns) / len(returns)}, step=self.frames)
 
     def _evaluate(self) -> None:
-        video = [] if self.cfg.save_video else None
-        if self.before_eval is not None:
-            self.before_eval()
-        k = len(self.eval_history)
-        returns = evaluate(self.eval_policy, self.eval_env, self.cfg.eval_episodes,
-                           seed=self.cfg.seed * 1_000_003 + 7_919 * (k + 1), video=video)
-        mean = float(np.mean(returns))
-        self.eval_history.append((self.frames, mean))
-        metrics = {"eval/return": mean, "eval/return_min": min(returns), "eval/return_max": max(returns),
-                   "sps": self.sps}
+        metrics = dict(self.evaluate(len(self.eval_history)))
+        video = metrics.pop("video", None)
+        self.eval_history.append((self.frames, float(metrics[self.metric])))
         if video:
             path = write_video(self.dir / "videos" / f"eval_{self.frames:09d}.mp4", video, self.video_fps)
             if hasattr(self.run.logger, "log_video"):
                 self.run.logger.log_video("eval/video", path, self.frames)
-        self.run.log(metrics, step=self.frames)
+        self.run.log({**{f"eval/{k}": v for k, v in metrics.items()}, "sps": self.sps}, step=self.frames)
 
     def log(self, metrics: dict) -> None:
         """Training metrics, at most once per 1000 frames (the book's presets collect 2-4 frames per batch)."""
@@ -301,22 +255,26 @@ class Trainer:
         return self.frames / max(self.wall_time_s, 1e-9)
 
     def finish(self, **results) -> dict:
-        """Final checkpoint, learning-curve PNG and summary.json (frames, sps, final/best eval return, history)."""
+        """Final checkpoint, learning-curve PNG and summary.json (frames, sps, final/best evaluation, history)."""
         self.save()
+        if hasattr(getattr(self, "_source", None), "close"):
+            self._source.close()
         self.plot()
         evals = [r for _, r in self.eval_history]
+        m = self.metric
         # the book reports the mean training-episode return of its last iteration (here: the last eval_every frames,
         # or the last num_envs episodes when none ended then, e.g. 64 MuJoCo envs with 1000-step episodes)
         last = [r for f, r in self.train_returns if f > self.frames - self.cfg.eval_every] or [
             r for _, r in self.train_returns[-self.cfg.num_envs:]]
         summary = self.run.finish(
             frames=self.frames, updates=self.updates, sps=round(self.sps, 1),
-            final_eval_return=evals[-1] if evals else None, best_eval_return=max(evals) if evals else None,
+            **{f"final_eval_{m}": evals[-1] if evals else None, f"best_eval_{m}": max(evals) if evals else None},
             final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
-            **(self.extra_summary() if self.extra_summary else {}), **results)
-        self.run.print(f"final eval return {summary['final_eval_return']:.1f}, best {summary['best_eval_return']:.1f}, "
-                       f"{self.frames} frames at {summary['sps']:.0f} frames/s")
+            **results)
+        if evals:
+            self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "
+                           f"{self.frames} frames at {summary['sps']:.0f} frames/s")
         return summary
 
     def plot(self) -> Path | None:
@@ -333,7 +291,7 @@ class Trainer:
         x, y = zip(*self.eval_history)
         ax.plot(x, y, color="C1", marker="o", markersize=3, label=f"evaluation (mean of {self.cfg.eval_episodes})")
         ax.set_xlabel("frames")
-        ax.set_ylabel("episode return")
+        ax.set_ylabel("episode return" if self.metric == "return" else self.metric)
         ax.set_title(f"{self.recipe} on {self.cfg.env}, seed {self.cfg.seed}")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -356,14 +314,3 @@ class Attributes:
     def load_state_dict(self, state: dict) -> None:
         for n in self.names:
             setattr(self.obj, n, state[n])
-
-
-def apply_preset(cfg, values: dict):
-    """Sets ``values`` on every option still at its default and not given on the command line (an option given
-    there wins, even when it equals the default; from code, an option equal to its default counts as not given)."""
-    defaults = {f.name: f.default for f in dataclasses.fields(cfg)}
-    given = getattr(cfg, "_given", frozenset())
-    changes = {k: v for k, v in values.items() if k not in given and getattr(cfg, k) == defaults[k]}
-    new = dataclasses.replace(cfg, **changes)
-    new._given = given
-    return new

@@ -2,28 +2,33 @@
 a policy-gradient loss, repeat. A recipe supplies its loss and its advantage estimate; this file the rest.
 
     for each batch of N envs × T steps acted by π_θ (or of whole episodes, for Monte Carlo returns):
-        estimate A_t and the value targets            (the recipe's `estimate`)
-        for each epoch, for each minibatch:           (1 × 1 for REINFORCE/actor-critic; PPO: several)
-            θ ← θ − lr ∇ loss                         (the recipe's loss: REINFORCE, A2C or clipped PPO)
+        update_on_batch:
+            estimate A_t and the value targets        (the recipe's `estimate`; default: the loss's GAE)
+            for each epoch, for each minibatch:       (1 × 1 for REINFORCE/actor-critic; PPO: several)
+                θ ← θ − lr ∇ loss                     (the recipe's loss: REINFORCE, A2C or clipped PPO)
+
+Components are plain function arguments of train(): make_env, make_networks, make_loss, make_optimizer,
+make_collector, estimate. update_on_batch is importable on its own (a learner that receives batches from
+elsewhere, e.g. Ray actors, calls it as is).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import gymnasium as gym
 import torch
-from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import action_space, find_transform, is_atari, is_mujoco, make_env, sync_obs_norm
+from envs.errors import ConfigError
+from envs.gym_envs import action_space, find_transform, is_atari, is_mujoco, make_gym_env, sync_obs_norm
 from envs.obs_norm import RunningObsNorm
 from modules.pg_losses import EpisodeBatcher, ReturnScaler
 from modules.policies import make_actor_critic
+from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit
-from recipes.common.errors import ConfigError
-from recipes.common.learning import LearningConfig, Trainer, apply_preset
+from recipes.common.learning import LearningConfig, Trainer, gradient_step
 from recipes.common.seeding import seed_everything
 
 
@@ -34,7 +39,7 @@ class PGConfig(LearningConfig):
     env: str = "CartPole-v1"
     """gymnasium id: CartPole-v1, Acrobot-v1, a MuJoCo task (HalfCheetah-v5, InvertedPendulum-v5, Ant-v5, ...) or an ALE id"""
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: settings that learn in minutes on a CPU; book: the book's settings for every option left at its default"""
+    """cpu: settings that learn in minutes on a CPU; book: the book's settings for every option not given (listed below)"""
     gamma: float = 0.99
     """discount factor γ"""
     lr: float = 1e-3
@@ -99,6 +104,27 @@ class PGConfig(LearningConfig):
         return self.num_envs * self.rollout_len
 
 
+# The book's REINFORCE settings (9.3 and 9.4, with or without the baseline): 1 env, 1M steps.
+BOOK_REINFORCE = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu",
+                      normalize_advantage=False, max_grad_norm=None, rollout_len=64, total_frames=1_000_000,
+                      eval_every=20_000)
+
+
+@dataclass
+class MonteCarloPGConfig(PGConfig):
+    """Options of the Monte Carlo policy gradients (REINFORCE, with or without a baseline)."""
+
+    discount_weight: bool = True
+    """weight step t by γ^t, as the book's pseudocode (--no-discount-weight: G_t alone, the common practice)"""
+    lr: float = 2e-3
+    rollout_len: int = 128
+
+    PRESETS: ClassVar = {"book": {"any env": BOOK_REINFORCE}}
+
+    def env_family(self) -> str:
+        return "any env"
+
+
 def uses_obs_norm(cfg: PGConfig) -> bool:
     """--obs-norm resolved: auto is on for MuJoCo tasks."""
     return cfg.obs_norm == "on" or (cfg.obs_norm == "auto" and is_mujoco(cfg.env))
@@ -116,15 +142,48 @@ def require_action_space(env_id: str, recipe: str, *, continuous_only: bool = Fa
     return space
 
 
-def make_optimizer(cfg: PGConfig, actor, critic) -> torch.optim.Optimizer:
-    """Adam, with the book's two learning rates when π and V are separate networks."""
-    actor_params = list(actor.parameters())
-    ids = {id(p) for p in actor_params}
-    critic_params = [p for p in critic.parameters() if id(p) not in ids] if critic is not None else []
-    groups = [{"params": actor_params, "lr": cfg.lr}]
+# --- components: each is a one-line swap --------------------------------------------------------------
+def make_env(cfg: PGConfig, *, train: bool = True):
+    """The training envs (num_envs, batched) or the evaluation envs (eval_episodes; raw Atari scores)."""
+    obs_norm = uses_obs_norm(cfg)
+    if train:
+        return make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions,
+                            obs_norm=obs_norm)
+    return make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, obs_norm=obs_norm,
+                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+
+
+def make_networks(cfg: PGConfig, env, *, critic: bool = True):
+    """π_θ(a|s) and V_w(s) (None without a critic), from the env's specs."""
+    return make_actor_critic(env, hidden=cfg.hidden, activation=cfg.activation, shared=cfg.shared, critic=critic)
+
+
+def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Optimizer:
+    """Adam over every parameter the loss module owns, with the book's two learning rates when π and V are
+    separate networks (V_w at value_lr; π_θ and any other trainable module of the loss at lr)."""
+    seen: set[int] = set()
+
+    def fresh(module) -> list:
+        params = [p for p in module.parameters() if id(p) not in seen] if module is not None else []
+        seen.update(id(p) for p in params)
+        return params
+
+    actor_params, critic_params = fresh(actor), fresh(critic)
+    groups = [{"params": actor_params + fresh(loss_module), "lr": cfg.lr}]
     if critic_params:
         groups.append({"params": critic_params, "lr": cfg.lr if cfg.shared else cfg.value_lr})
     return torch.optim.Adam(groups, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
+
+
+def make_collector(cfg: PGConfig, env, policy, on_restart=()):
+    """The data source: a TorchRL Collector, num_envs × T frames per batch."""
+    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
+
+
+def estimate_advantage(cfg: PGConfig, data, loss) -> None:
+    """A_t by the loss's value estimator (GAE(γ, λ) for A2C and PPO) and value_target = A_t + V_w(s_t): a
+    terminated step does not bootstrap, a truncated one does."""
+    loss.value_estimator(data)
 
 
 def normalize(x: torch.Tensor) -> torch.Tensor:
@@ -141,33 +200,49 @@ def minibatches(data, size: int | None):
         yield data[perm[start:start + size]]
 
 
-def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = False, critic: bool = True,
-          continuous_only: bool = False, book=None, before_update=None) -> dict:
+def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimate_advantage, check=None) -> dict:
+    """K = cfg.epochs passes over one batch: A_t estimated (again before each epoch with
+    --recompute-advantage), then a gradient step per minibatch. ``check(loss)`` may stop the run (the NaN
+    guard). Returns the last minibatch's losses and the number of gradient steps taken."""
+    params = [p for group in optim.param_groups for p in group["params"]]
+    steps = 0
+    for epoch in range(cfg.epochs):
+        if epoch == 0 or cfg.recompute_advantage:
+            with torch.no_grad():
+                estimate(cfg, data, loss_module)  # A_t and the value targets, with the current V
+                if cfg.normalize_advantage:
+                    data["advantage"] = normalize(data["advantage"])
+            flat = data.reshape(-1)
+        for batch in minibatches(flat, cfg.minibatch_size):
+            # ---- the update: θ ← θ − lr ∇θ loss(θ) on a minibatch ----------------------------
+            losses = loss_module(batch)
+            loss = sum(v for k, v in losses.items() if k.startswith("loss_"))
+            if check is not None:
+                check(loss)
+            gradient_step(optim, loss, params, cfg.max_grad_norm)
+            steps += 1
+    return {"losses": {k: float(v.detach()) for k, v in losses.items() if v.numel() == 1}, "steps": steps}
+
+
+def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage, episodes: bool = False,
+          critic: bool = True, continuous_only: bool = False, before_update=None, make_env=make_env,
+          make_networks=make_networks, make_optimizer=make_optimizer, make_collector=make_collector) -> dict:
     """Trains and returns the summary.
 
     ``make_loss(cfg, actor, critic)`` builds the loss module; ``estimate(cfg, data, loss)`` writes ``advantage``
     (and ``value_target``) into a batch under no_grad; ``episodes`` gives batches of whole episodes (Monte
-    Carlo returns); ``before_update(cfg, loss, frames)`` sets schedules (PPO's clip ε); ``book(cfg)`` is the
-    preset."""
-    if cfg.preset == "book" and book is not None:
-        cfg = apply_preset(cfg, book(cfg))
+    Carlo returns); ``critic=False``: no V_w; ``before_update(cfg, loss, frames)`` sets schedules (PPO's clip ε)."""
     cfg.validate()
     require_action_space(cfg.env, recipe, continuous_only=continuous_only)
     seed_everything(cfg.seed)
     atari = is_atari(cfg.env)
-    obs_norm = uses_obs_norm(cfg)
-    env = make_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions,
-                   obs_norm=obs_norm)
-    eval_env = make_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, obs_norm=obs_norm,
-                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+    env, eval_env = make_env(cfg), make_env(cfg, train=False)
 
-    actor, value = make_actor_critic(env, hidden=cfg.hidden, activation=cfg.activation, shared=cfg.shared,
-                                     critic=critic)  # π_θ(a|s), V_w(s)
+    actor, value = make_networks(cfg, env, critic=critic)  # π_θ(a|s), V_w(s)
     loss_module = make_loss(cfg, actor, value)
     if atari and hasattr(loss_module, "set_keys"):  # TorchRL losses: a lost life ends the episode for learning
         loss_module.set_keys(done="end_of_life", terminated="life_lost")  # (only); the score counts whole games
-    optim = make_optimizer(cfg, actor, value)
-    params = [p for group in optim.param_groups for p in group["params"]]
+    optim = make_optimizer(cfg, loss_module, actor, value)
     eval_policy = actor
     if cfg.eval_sample:
         def eval_policy(td):
@@ -177,18 +252,20 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
     batcher = EpisodeBatcher() if episodes else None
     scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
     base_lrs = [group["lr"] for group in optim.param_groups]
+    evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video,
+                               before=lambda: sync_obs_norm(env, eval_env))
 
-    def new_episodes():
-        for piece in (batcher, scaler):
-            if piece is not None:
-                piece.clear()
+    with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
+        # an env restarted at a resume (one that cannot be saved) drops the unfinished episodes and returns
+        source = make_collector(cfg, env, actor, on_restart=[p.clear for p in (batcher, scaler) if p is not None])
+        tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler,
+                 episodes=batcher, source=source)
 
-    with Trainer(recipe, cfg, eval_env=eval_env, eval_policy=eval_policy, video_fps=15 if atari else 30,
-                 before_eval=lambda: sync_obs_norm(env, eval_env), on_new_episodes=new_episodes) as tr:
-        tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler)
-        collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
-                              auto_register_policy_transforms=False)
-        for data in tr.batches(collector):
+        def count_step(loss):  # the NaN guard, then one more gradient step
+            tr.check_finite(loss)
+            tr.updates += 1
+
+        for data in tr.batches(source):
             if scaler is not None:  # the learning reward; episode_reward (what we report) stays raw
                 data["next", "reward"] = scaler(data["next", "reward"], data["next", "done"])
             if batcher is not None:
@@ -202,23 +279,6 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate, episodes: bool = F
             if cfg.lr_anneal:
                 for group, lr in zip(optim.param_groups, base_lrs):
                     group["lr"] = lr * max(0.0, 1.0 - tr.frames / cfg.total_frames)
-            for epoch in range(cfg.epochs):
-                if epoch == 0 or cfg.recompute_advantage:
-                    with torch.no_grad():
-                        estimate(cfg, data, loss_module)  # A_t and the value targets, with the current V
-                        if cfg.normalize_advantage:
-                            data["advantage"] = normalize(data["advantage"])
-                    flat = data.reshape(-1)
-                for batch in minibatches(flat, cfg.minibatch_size):
-                    # ---- the update: θ ← θ − lr ∇θ loss(θ) on a minibatch ----------------------------
-                    losses = loss_module(batch)
-                    loss = sum(v for k, v in losses.items() if k.startswith("loss_"))
-                    tr.check_finite(loss)
-                    optim.zero_grad()
-                    loss.backward()
-                    if cfg.max_grad_norm is not None:
-                        torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
-                    optim.step()
-                    tr.updates += 1
-            tr.log({f"train/{k}": float(v.detach()) for k, v in losses.items() if v.numel() == 1})
+            out = update_on_batch(cfg, data, loss_module, optim, estimate=estimate, check=count_step)
+            tr.log({f"train/{k}": v for k, v in out["losses"].items()})
         return tr.finish()

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import torch
 
-from envs.factory import check_mdp, make_env, parse_env_kwargs
+from envs.factory import check_mdp, make_finite_env, parse_env_kwargs
 from envs.finite_mdp import FiniteMDP
 from modules.tabular import dp
 from modules.tabular.policies import v_from_q
@@ -66,7 +66,7 @@ class TDControlConfig(SamplingConfig):
 
 def build_env(cfg, *, mrp: bool | None = False, need_model: bool = True, n_envs: int = 1):
     """The environment of ``cfg.env``; ConfigError for unknown names or an unsuitable kind."""
-    env = make_env(cfg.env, parse_env_kwargs(cfg.env_kwargs), need_model=need_model, n_envs=n_envs, seed=cfg.seed)
+    env = make_finite_env(cfg.env, parse_env_kwargs(cfg.env_kwargs), need_model=need_model, n_envs=n_envs, seed=cfg.seed)
     if isinstance(env, FiniteMDP):
         check_mdp(env, mrp=mrp)
     return env

@@ -122,7 +122,7 @@ def test_plain_gae_loss_and_gradients_equal_the_recipe_on_one_batch(env_id):
     torch.manual_seed(0)
     cfg = ppo_speed.recipe_config(env_id, total_frames=100_352)
     continuous = env_id.startswith("HalfCheetah")
-    env = gym_envs.make_env(env_id, num_envs=cfg.num_envs, seed=0, obs_norm=on_policy.uses_obs_norm(cfg))
+    env = gym_envs.make_gym_env(env_id, num_envs=cfg.num_envs, seed=0, obs_norm=on_policy.uses_obs_norm(cfg))
     actor, value = make_actor_critic(env, hidden=cfg.hidden, activation=cfg.activation)
     loss_module = ppo.make_loss(cfg, actor, value)
     obs_dim, action_dim = env.observation_spec["observation"].shape[-1], env.action_spec.shape[-1]

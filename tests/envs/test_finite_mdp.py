@@ -8,7 +8,7 @@ from torchrl.envs import ActionMask, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from envs.book_mdps import BOOK_MDPS, casino, max_bias, service_dog, student, student_mrp
-from envs.factory import make_env
+from envs.factory import make_finite_env
 
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # check_env_specs logs every success
 
@@ -19,7 +19,7 @@ _MDPS = {}
 def mdp_of(name):
     """Builds each MDP once per session (FrozenLake goes through gymnasium)."""
     if name not in _MDPS:
-        _MDPS[name] = make_env(name)
+        _MDPS[name] = make_finite_env(name)
     return _MDPS[name]
 
 

@@ -9,9 +9,9 @@ import torch
 
 from envs import toy_text
 from envs.book_mdps import BOOK_MDPS
-from envs.factory import TOY_TEXT, make_env, parse_env_kwargs
+from envs.factory import TOY_TEXT, make_finite_env, parse_env_kwargs
 from envs.toy_text import GymEpisodes, mdp_from_gymnasium
-from recipes.common.errors import ConfigError
+from envs.errors import ConfigError
 
 MODELS = [
     pytest.param("FrozenLake-v1", {}, id="FrozenLake"),
@@ -135,7 +135,7 @@ def stick_at_17(s):
 
 
 def blackjack(n=64, seed=0, **kwargs):
-    src = make_env("Blackjack-v1", kwargs, need_model=False, n_envs=n, seed=seed)
+    src = make_finite_env("Blackjack-v1", kwargs, need_model=False, n_envs=n, seed=seed)
     assert isinstance(src, GymEpisodes)
     return src
 
@@ -215,7 +215,7 @@ def test_blackjack_same_seed_same_episodes():
 # --- factory errors and env_kwargs ------------------------------------------------------------------
 def test_blackjack_with_a_model_recipe_is_a_config_error():
     with pytest.raises(ConfigError) as e:
-        make_env("Blackjack-v1")
+        make_finite_env("Blackjack-v1")
     assert e.value.option == "env" and "needs the environment's model" in str(e.value)
     assert str(e.value).startswith("--env 'Blackjack-v1'")
 
@@ -223,7 +223,7 @@ def test_blackjack_with_a_model_recipe_is_a_config_error():
 @pytest.mark.parametrize("name", ["NoSuchEnv-v0", "service_dog", "frozenlake"])
 def test_unknown_env_lists_the_allowed_names(name):
     with pytest.raises(ConfigError) as e:
-        make_env(name)
+        make_finite_env(name)
     assert e.value.option == "env" and repr(name) in str(e.value)
     for allowed in [*BOOK_MDPS, *TOY_TEXT]:
         assert allowed in str(e.value)
@@ -239,7 +239,7 @@ def test_unknown_env_lists_the_allowed_names(name):
 )
 def test_bad_env_kwargs_name_env_kwargs(name, kwargs):
     with pytest.raises(ConfigError) as e:
-        make_env(name, kwargs)
+        make_finite_env(name, kwargs)
     assert e.value.option == "env_kwargs"
     assert str(e.value).startswith("--env-kwargs") and list(kwargs)[0] in str(e.value)
 
@@ -271,7 +271,7 @@ def test_parse_env_kwargs_values(pair, value):
 def test_parse_env_kwargs_many_and_into_make_env():
     kw = parse_env_kwargs(("map_name=8x8", "is_slippery=false"))
     assert kw == {"map_name": "8x8", "is_slippery": False}
-    mdp = make_env("FrozenLake-v1", kw)
+    mdp = make_finite_env("FrozenLake-v1", kw)
     assert mdp.num_states == 64 and bool(((mdp.P == 0) | (mdp.P == 1)).all())
     assert parse_env_kwargs([]) == {}
 

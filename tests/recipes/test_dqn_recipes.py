@@ -98,9 +98,9 @@ ATARI = dict(env="ALE/Pong-v5", num_envs=2, total_frames=200, learning_starts=10
 def test_atari_life_lost_has_the_shape_of_terminated():
     """DQN learns with terminated = life_lost on Atari; TorchRL's TD(0) needs reward, done and terminated flags of
     one shape ([num_envs, 1] per step)."""
-    from envs.gym_envs import make_env
+    from envs.gym_envs import make_gym_env
 
-    env = make_env("ALE/Pong-v5", num_envs=2, seed=0)
+    env = make_gym_env("ALE/Pong-v5", num_envs=2, seed=0)
     td = env.rollout(3, break_when_any_done=False)
     assert td["next", "life_lost"].shape == td["next", "terminated"].shape == (2, 3, 1)
     assert td["next", "life_lost"].dtype == torch.bool
@@ -223,7 +223,7 @@ def test_preset_book_on_atari(recipe, target_update_every, epsilon_end, monkeypa
     """Resolved Atari presets, as config.json records them; the run stops where the collector would start (an
     Atari book run is 12.5M agent steps with a 1M-transition memmap replay)."""
     pytest.importorskip("modules.frame_replay")
-    monkeypatch.setattr(dqn, "Collector", stop_at_collector)
+    monkeypatch.setattr(dqn, "CollectorSource", stop_at_collector)
     run_dir = tmp_path / "r"
     with pytest.raises(Stop):
         run_main(recipe, ["--env", "ALE/Pong-v5", "--preset", "book", "--buffer-size", "1000", "--eval-episodes", "1",

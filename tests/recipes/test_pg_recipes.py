@@ -141,7 +141,7 @@ def stop_at_collector(*args, **kwargs):
 ])
 def test_preset_book(recipe, env, expected, monkeypatch, capsys, tmp_path):
     """The resolved book settings, as config.json records them (the run stops where the collector would start)."""
-    monkeypatch.setattr(on_policy, "Collector", stop_at_collector)
+    monkeypatch.setattr(on_policy, "CollectorSource", stop_at_collector)
     run_dir = tmp_path / "r"
     with pytest.raises(Stop):
         run_main(recipe, ["--env", env, "--preset", "book", "--eval-episodes", "1", "--run-dir", str(run_dir),
@@ -152,7 +152,7 @@ def test_preset_book(recipe, env, expected, monkeypatch, capsys, tmp_path):
 
 
 def test_ppo_cpu_settings_for_mujoco(monkeypatch, capsys, tmp_path):
-    monkeypatch.setattr(on_policy, "Collector", stop_at_collector)
+    monkeypatch.setattr(on_policy, "CollectorSource", stop_at_collector)
     with pytest.raises(Stop):
         run_main("ppo", ["--env", "HalfCheetah-v5", "--epochs", "3", "--total-frames", "200000", "--no-shared",
                          "--run-dir", str(tmp_path / "r"), "--logger", "none", "--quiet"], monkeypatch, capsys)

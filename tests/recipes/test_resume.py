@@ -113,7 +113,7 @@ def per_train(cfg, **kw):
     if getattr(cfg, "beta_frames", 0) is None:  # a β horizon left to its default: the run's length
         cfg = dataclasses.replace(cfg, beta_frames=cfg.total_frames)
     return dqn.train(cfg, recipe="prioritized_dqn", make_loss=prioritized_dqn.double_dqn.make_loss,
-                     make_buffer=prioritized_dqn.make_buffer, book=prioritized_dqn.double_dqn.book_settings, **kw)
+                     make_buffer=prioritized_dqn.make_buffer, draw_minibatches=prioritized_dqn.draw_minibatches, **kw)
 
 
 @pytest.fixture(scope="module")

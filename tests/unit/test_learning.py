@@ -1,5 +1,6 @@
 """recipes/common/learning.py: evaluation, the NaN guard, presets, and resume refusing checkpoints it cannot use."""
 
+import dataclasses
 import json
 import random
 import shutil
@@ -10,11 +11,12 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import EGreedyModule, QValueActor
 
-from envs.gym_envs import make_env
+from envs.gym_envs import make_gym_env
 from modules.networks import mlp_q_net
 from recipes import double_dqn, dqn
-from recipes.common.errors import ConfigError, TrainingError
-from recipes.common.learning import NonFiniteLoss, Trainer, apply_preset, evaluate
+from envs.errors import ConfigError, TrainingError
+from recipes.common.collector_source import evaluate
+from recipes.common.learning import NonFiniteLoss, Trainer
 from tests.conftest import run_main
 
 TINY = dict(total_frames=256, learning_starts=128, frames_per_batch=64, num_envs=4, eval_every=256, eval_episodes=1,
@@ -50,7 +52,7 @@ def rng_states():
 
 
 def test_evaluate_is_deterministic_given_a_seed_and_leaves_global_rngs_alone():
-    env = make_env("CartPole-v1", num_envs=3, seed=1, train=False)
+    env = make_gym_env("CartPole-v1", num_envs=3, seed=1, train=False)
     policy = eps_greedy_policy(0.3, env)  # draws random numbers at every step
     torch.manual_seed(123)
     before = rng_states()
@@ -61,7 +63,7 @@ def test_evaluate_is_deterministic_given_a_seed_and_leaves_global_rngs_alone():
     torch.rand(1000)  # the global stream moved on: the evaluation does not care
     np.random.rand(10)
     assert evaluate(policy, env, 3, seed=11) == first
-    assert evaluate(policy, make_env("CartPole-v1", num_envs=3, seed=99, train=False), 3, seed=11) == first
+    assert evaluate(policy, make_gym_env("CartPole-v1", num_envs=3, seed=99, train=False), 3, seed=11) == first
     assert evaluate(policy, env, 3, seed=12) != first  # the seed picks the episodes (and ε's draws)
 
 
@@ -71,7 +73,7 @@ def test_evaluate_starts_from_fresh_episodes_whatever_came_before():
     those envs only and writes the last step's observations back for every env, while gymnasium did reset them all:
     the policy's first observation is then stale (and a training batch gets (s_old, a, r, s'_new) transitions)."""
     torch.manual_seed(0)
-    env = make_env("CartPole-v1", num_envs=3, seed=1, train=False)
+    env = make_gym_env("CartPole-v1", num_envs=3, seed=1, train=False)
     actor = QValueActor(mlp_q_net(4, 2, (16,)), in_keys=["observation"], spec=env.action_spec)
     seen = []
 
@@ -87,35 +89,35 @@ def test_evaluate_starts_from_fresh_episodes_whatever_came_before():
     assert all(torch.equal(a, b) for a, b in zip(seen, first))
 
 
-def test_training_envs_restart_from_fresh_episodes_at_a_checkpoint(tmp_path, monkeypatch):
-    """After a checkpoint the training envs start new episodes (Trainer._new_episodes): the first stored
-    observation of each env must be the reset observation, not the last one of the episode it was in."""
+def test_training_envs_start_fresh_episodes_and_keep_them_through_checkpoints(tmp_path, monkeypatch):
+    """The first batch starts new episodes (each env's first observation is a reset observation, not a stale one,
+    see the test above); a checkpoint does not cut them: across checkpoints every env's trajectory goes on, its
+    step counter and running return carried over (checkpoints used to restart every episode)."""
     from recipes.common import learning
 
-    firsts = []
+    batches_seen = []
     batches = learning.Trainer.batches
 
-    def spy(self, collector):
-        before = None  # the first batch, and each batch right after a checkpoint, start new episodes
-        for data in batches(self, collector):
-            if self._next_ckpt != before:
-                firsts.append(data["observation"][:, 0].clone())
-            before = self._next_ckpt
+    def spy(self, source):
+        for data in batches(self, source):
+            batches_seen.append(data.select("observation", ("collector", "traj_ids"), ("next", "done")).clone())
             yield data
 
     monkeypatch.setattr(learning.Trainer, "batches", spy)
-    # 32 steps per env between checkpoints: some batches end with a step where some envs finished an episode
     cfg = dqn.Config(**dict(TINY, total_frames=1024, checkpoint_every=128, frames_per_batch=128, num_envs=4),
                      run_dir=str(tmp_path / "r"), logger="none", quiet=True)
     dqn.train(cfg)
-    assert len(firsts) == 8
-    for obs in firsts:  # CartPole resets every state variable uniformly in [−0.05, 0.05]
-        assert obs.abs().max() <= 0.05, obs
+    assert len(batches_seen) == 8
+    assert batches_seen[0]["observation"][:, 0].abs().max() <= 0.05  # CartPole resets uniformly in [−0.05, 0.05]
+    for before, after in zip(batches_seen, batches_seen[1:]):  # a checkpoint after every batch
+        ended = before["next", "done"][:, -1, 0]
+        same = after["collector", "traj_ids"][:, 0] == before["collector", "traj_ids"][:, -1]
+        assert torch.equal(same, ~ended), "an episode was cut at a checkpoint"
 
 
 def test_evaluate_of_a_greedy_actor_is_deterministic():
     torch.manual_seed(0)
-    env = make_env("CartPole-v1", num_envs=2, seed=0, train=False)
+    env = make_gym_env("CartPole-v1", num_envs=2, seed=0, train=False)
     actor = QValueActor(mlp_q_net(4, 2, (16,)), in_keys=["observation"], spec=env.action_spec)
     assert evaluate(actor, env, 2, seed=5) == evaluate(actor, env, 2, seed=5)
 
@@ -143,7 +145,7 @@ def test_dqn_eval_epsilon_works_with_other_eval_episodes_than_num_envs(tmp_path)
 # --- the NaN guard -----------------------------------------------------------------------------------------
 def test_check_finite_raises_non_finite_loss_naming_the_frame(quiet):
     cfg = dqn.Config(**quiet)
-    with Trainer("dqn", cfg, eval_env=None, eval_policy=None) as tr:
+    with Trainer("dqn", cfg, evaluate=None) as tr:
         tr.frames, tr.updates = 1234, 56
         tr.check_finite(torch.tensor(3.0))  # finite: nothing happens
         for bad in (float("nan"), float("inf"), -float("inf")):
@@ -157,7 +159,7 @@ def test_check_finite_raises_non_finite_loss_naming_the_frame(quiet):
 def test_check_finite_accepts_a_tensor_of_several_values(quiet):
     """check_finite tests ``isfinite(x).all()``, so a per-sample tensor (e.g. td_error) is allowed; its message
     must not call ``.item()`` on it (RuntimeError: a Tensor with 2 elements cannot be converted to Scalar)."""
-    with Trainer("dqn", dqn.Config(**quiet), eval_env=None, eval_policy=None) as tr:
+    with Trainer("dqn", dqn.Config(**quiet), evaluate=None) as tr:
         tr.check_finite(torch.tensor([1.0, 2.0]), name="td_error")
         with pytest.raises(NonFiniteLoss, match="td_error"):
             tr.check_finite(torch.tensor([1.0, float("nan")]), name="td_error")
@@ -228,14 +230,17 @@ def test_cli_reports_a_nan_loss_in_one_line_with_exit_1(tmp_path, monkeypatch, c
 
 
 # --- presets -------------------------------------------------------------------------------------------------
-def test_apply_preset_changes_only_options_left_at_their_default():
+def test_a_preset_changes_only_options_not_passed():
     cfg = dqn.Config(lr=1e-3, hidden=(32,), env="MountainCar-v0")
-    book = apply_preset(cfg, dqn.book_settings(cfg))
+    book = dqn.Config(preset="book", lr=1e-3, hidden=(32,), env="MountainCar-v0")
     assert book.lr == 1e-3 and book.hidden == (32,) and book.env == "MountainCar-v0"  # given: kept
     assert book.batch_size == 32 and book.target_update_every == 200 and book.total_frames == 1_000_000
     assert book.max_grad_norm is None and book.eval_epsilon == 0.01
-    assert cfg.batch_size == 64 and cfg.lr == 1e-3  # a new config; the given one is untouched
-    assert apply_preset(dqn.Config(), {}) == dqn.Config()
+    assert cfg.batch_size == 64 and cfg.lr == 1e-3  # without the preset: the defaults
+    assert dqn.Config(preset="cpu") == dqn.Config()
+    # passed from code, a value equal to the default is still given: the preset leaves it alone
+    assert dqn.Config(preset="book", batch_size=64).batch_size == 64
+    assert dataclasses.replace(book, seed=3).batch_size == 32  # replace keeps the effective values
 
 
 # --- resume refusals -------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from envs.gym_envs import find_transform, make_env, sync_obs_norm
+from envs.gym_envs import find_transform, make_gym_env, sync_obs_norm
 from modules.pg_losses import EpisodeBatcher, PolicyGradientLoss, gamma_t, mc_returns
 from modules.policies import make_actor_critic
 from recipes import actor_critic, ppo, reinforce
@@ -18,7 +18,7 @@ GAMMA, LAM = 0.9, 0.8
 
 @pytest.fixture(scope="module")
 def cartpole():
-    return make_env("CartPole-v1", num_envs=1, seed=0)
+    return make_gym_env("CartPole-v1", num_envs=1, seed=0)
 
 
 def episode_td(obs, next_obs, actions, rewards, terminated, truncated):
@@ -163,8 +163,8 @@ def test_episode_batcher_joins_episodes_across_batches():
 def test_evaluation_uses_the_training_observation_statistics_frozen():
     from envs.obs_norm import RunningObsNorm
 
-    train_env = make_env("InvertedPendulum-v5", num_envs=2, seed=0, obs_norm=True)
-    eval_env = make_env("InvertedPendulum-v5", num_envs=2, seed=1, obs_norm=True, train=False)
+    train_env = make_gym_env("InvertedPendulum-v5", num_envs=2, seed=0, obs_norm=True)
+    eval_env = make_gym_env("InvertedPendulum-v5", num_envs=2, seed=1, obs_norm=True, train=False)
     train_env.rollout(50, break_when_any_done=False)
     sync_obs_norm(train_env, eval_env)
     live, frozen = find_transform(train_env, RunningObsNorm), find_transform(eval_env, RunningObsNorm)
@@ -184,7 +184,7 @@ def test_running_obs_norm_counts_each_observation_once():
     from envs.obs_norm import RunningObsNorm
     from torchrl.collectors import Collector
 
-    env = make_env("InvertedPendulum-v5", num_envs=3, seed=0, obs_norm=True)
+    env = make_gym_env("InvertedPendulum-v5", num_envs=3, seed=0, obs_norm=True)
     norm = find_transform(env, RunningObsNorm)
     raw = []
     original = norm.update
@@ -208,7 +208,7 @@ def test_running_obs_norm_counts_each_observation_once():
 
 
 def test_continuous_actions_are_clipped_for_the_env_only():
-    env = make_env("HalfCheetah-v5", num_envs=1, seed=0)
+    env = make_gym_env("HalfCheetah-v5", num_envs=1, seed=0)
     td = env.reset()
     td["action"] = torch.tensor([[5.0, -5.0, 0.5, 0.0, 2.0, -0.3]])
     out = env.step(td)

@@ -1,4 +1,4 @@
-"""The one error type for user mistakes: the CLI prints it as one line and exits with status 2."""
+"""The error types of the whole project (user mistakes and runs that cannot go on); the CLI prints them as one line."""
 
 
 class ConfigError(ValueError):

@@ -1,0 +1,135 @@
+"""The gymnasium side of the run loop: a TorchRL Collector as a data source, and the greedy return evaluation.
+
+    source = CollectorSource(env, policy, frames_per_batch=256, seed=cfg.seed)
+    evaluate = ReturnEvaluator(actor, eval_env, episodes=10, seed=cfg.seed)
+    with Trainer("dqn", cfg, evaluate=evaluate) as tr:
+        tr.track(..., source=source)
+        for data in tr.batches(source): ...
+
+Everything that knows about gymnasium and the Collector lives here: seeding, TorchRL 0.14.1's stale-observation
+workaround, the training episodes' returns, rendering video frames. The run loop (learning.py) only sees the
+source protocol: next() → batch, frames(batch), episode_returns(batch), state_dict()/load_state_dict(), close().
+
+Exact resume without cutting episodes: a checkpoint holds the envs mid-episode (every gymnasium env's state and
+RNG, envs/gym_envs.get_env_state) and the Collector's carried step (observation, running return, trajectory
+ids), so training goes on through checkpoints as if none had been written. An env that cannot be saved is
+restarted when the run resumes (from seeds fixed by (seed, frames)), and ``on_restart`` hooks forget the
+unfinished episodes that pieces such as an episode assembler hold.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from envs.gym_envs import forget_last_step, get_env_state, set_env_state, vector_env
+
+
+def episode_seed(seed: int, frames: int) -> int:
+    """Seed of the training envs' episodes when they (re)start at ``frames``."""
+    return seed * 1_000_003 + frames
+
+
+class CollectorSource:
+    """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env."""
+
+    def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=()):
+        self.env, self.seed, self.on_restart = env, seed, list(on_restart)
+        self.collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
+                                   auto_register_policy_transforms=False)
+        self._iter = None
+        self._frames = 0
+        self.restart(0)
+
+    def restart(self, frames: int) -> None:
+        """Every env starts a new episode, from seeds fixed by (seed, frames)."""
+        self.collector.set_seed(episode_seed(self.seed, frames))
+        forget_last_step(self.env)
+        self.collector.reset()
+        for hook in self.on_restart:
+            hook()
+
+    def next(self):
+        if self._iter is None:
+            self._iter = iter(self.collector)
+        data = next(self._iter)
+        self._frames += data.numel()
+        return data
+
+    @staticmethod
+    def frames(data) -> int:
+        return data.numel()
+
+    @staticmethod
+    def episode_returns(data) -> list[float]:
+        """Raw returns of the training episodes that ended in ``data``."""
+        done = data["next", "done"].squeeze(-1)
+        return data["next", "episode_reward"].squeeze(-1)[done].tolist() if done.any() else []
+
+    def state_dict(self) -> dict:
+        collector = dict(self.collector.state_dict())
+        collector.pop("policy_state_dict", None)  # the policy is checkpointed with the loss
+        return {"frames": self._frames, "collector": collector, "carrier": self.collector._carrier.clone(),
+                "envs": get_env_state(self.env)}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._frames = state["frames"]
+        self.collector.load_state_dict(state["collector"], strict=False)
+        if state["envs"] is None:  # not savable: new episodes, the same ones an earlier resume would have started
+            self.restart(self._frames)
+            return
+        set_env_state(self.env, state["envs"])
+        self.collector._carrier = state["carrier"].clone()
+        forget_last_step(self.env)
+
+    def close(self) -> None:
+        self.collector.shutdown()
+
+
+@torch.no_grad()
+def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None) -> list[float]:
+    """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
+
+    ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
+    untouched (an ε > 0 evaluation policy draws from a forked stream). ``video`` collects env 0's frames.
+    """
+    env.set_seed(seed)
+    forget_last_step(env)
+    td = env.reset()
+    returns = torch.full((episodes,), float("nan"))
+    finished = torch.zeros(episodes, dtype=torch.bool)
+    with torch.random.fork_rng(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        torch.manual_seed(seed)
+        while not finished.all():
+            if video is not None and not finished[0]:
+                video.append(vector_env(env).envs[0].render())
+            td, td_next = env.step_and_maybe_reset(policy(td))
+            done = td["next", "done"].reshape(episodes) & ~finished
+            returns[done] = td["next", "episode_reward"].reshape(episodes)[done]
+            finished |= done
+            td = td_next
+    return returns.tolist()
+
+
+class ReturnEvaluator:
+    """The run loop's ``evaluate``: mean, min and max return of ``episodes`` deterministic episodes.
+
+    Evaluation k is seeded by (seed, k), so evaluations differ from each other but a resumed run repeats them.
+    ``before()`` runs first (e.g. to give the evaluation env the training observation statistics)."""
+
+    def __init__(self, policy, env, *, episodes: int, seed: int, video: bool = False, before=None):
+        self.policy, self.env, self.episodes, self.seed = policy, env, episodes, seed
+        self.video, self.before = video, before
+
+    def __call__(self, k: int) -> dict:
+        if self.before is not None:
+            self.before()
+        frames = [] if self.video else None
+        returns = evaluate(self.policy, self.env, self.episodes, seed=self.seed * 1_000_003 + 7_919 * (k + 1),
+                           video=frames)
+        out = {"return": float(np.mean(returns)), "return_min": min(returns), "return_max": max(returns)}
+        if frames:
+            out["video"] = frames
+        return out
