@@ -3,6 +3,7 @@
     coder = TileCoder.cartpole()                         # the book's 8 tilings × 16 tiles over CartPole's ranges
     tiles = coder(obs)                                   # [..., 8] int64: the one active tile of each tiling
     q_net = LinearQ(coder, num_actions=2)                # Q(s, ·) = Σ_{i ∈ tiles(s)} w[i, ·], for QValueActor
+    q_net = tile_coded_q("CartPole-v1", 8, 16, 2)        # the same for a gymnasium id, ConfigErrors for bad options
     TensorDictModule(coder, in_keys=["observation"], out_keys=["tiles"])   # as a TensorDict module
 
 Tile coding (book 6.x, Sutton & Barto 9.5.4). Each dimension d is scaled to [0, n] tile widths over its range
@@ -26,9 +27,14 @@ above ``MAX_TILES``.
 
 from __future__ import annotations
 
+import gymnasium as gym
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+
+from envs.errors import ConfigError
+from envs.gym_envs import check_env_id
 
 # The book's CartPole ranges (linear_*_cartpole.py): cart position, cart velocity, pole angle, angular velocity.
 CARTPOLE_LOW = (-4.8, -10.0, -0.25, -10.0)
@@ -94,3 +100,29 @@ class LinearQ(nn.Module):
         flat = tiles.reshape(-1, tiles.shape[-1])
         q = F.embedding_bag(flat, self.w, mode="sum", sparse=self.sparse)  # Σ_i w[i, ·] over the active tiles
         return q.reshape(*tiles.shape[:-1], self.w.shape[1])
+
+
+def observation_range(env_id: str) -> tuple[list[float], list[float]]:
+    """The tile coder's [low, high] per dimension: the book's ranges on CartPole, else the observation bounds."""
+    if env_id.startswith("CartPole"):
+        return list(CARTPOLE_LOW), list(CARTPOLE_HIGH)
+    probe = check_env_id(env_id)
+    space = probe.observation_space
+    probe.close()
+    if not (isinstance(space, gym.spaces.Box) and space.shape and len(space.shape) == 1
+            and np.isfinite(space.low).all() and np.isfinite(space.high).all()):
+        raise ConfigError("env", env_id, f"tile coding needs a bounded vector observation, {env_id} has {space}; "
+                          "try CartPole-v1 or MountainCar-v0")
+    return space.low.tolist(), space.high.tolist()
+
+
+def tile_coded_q(env_id: str, num_tilings: int, num_tiles: int, num_actions: int) -> LinearQ:
+    """Q(s, ·; w) = Σ_{i ∈ tiles(s)} w[i, ·] over ``env_id``'s observation range, w = 0 at the start.
+
+    A ConfigError names --env for an unbounded or non-vector observation, --num-tiles for too many tiles."""
+    low, high = observation_range(env_id)
+    size = num_tilings * (num_tiles + 1) ** len(low)
+    if size > MAX_TILES:
+        raise ConfigError("num_tiles", num_tiles, f"{num_tilings} tilings × {num_tiles + 1}^{len(low)} "
+                          f"tiles of {env_id} is {size} weights per action, above the dense limit {MAX_TILES}")
+    return LinearQ(TileCoder(low, high, num_tilings, num_tiles), num_actions)

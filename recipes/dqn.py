@@ -231,7 +231,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
         buffer = make_buffer(cfg, tr.dir) if cfg.replay else None  # D
         source = make_collector(cfg, env, policy)
-        tr.track(loss=loss_module, optim=optim, explore=explore, buffer=buffer, source=source,
+        tr.track(policy=actor, loss=loss_module, optim=optim, explore=explore, buffer=buffer, source=source,
                  target_sync=Attributes(target_sync, "counter") if target_sync else None)
         updates_per_batch = cfg.frames_per_batch // cfg.update_every if cfg.replay else 1
         for data in tr.batches(source):

@@ -29,12 +29,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import ClassVar, Literal
 
-import gymnasium as gym
-import numpy as np
 import torch
 
-from envs.gym_envs import check_env_id
-from modules.tile_coding import CARTPOLE_HIGH, CARTPOLE_LOW, MAX_TILES, LinearQ, TileCoder
+from modules.tile_coding import LinearQ, tile_coded_q
 from recipes import dqn
 from recipes.common.config import check_int, main
 from envs.errors import ConfigError
@@ -95,29 +92,10 @@ class Config(dqn.Config):
 
 
 
-def observation_range(env_id: str) -> tuple[list[float], list[float]]:
-    """The tile coder's [low, high] per dimension: the book's ranges on CartPole, else the observation bounds."""
-    if env_id.startswith("CartPole"):
-        return list(CARTPOLE_LOW), list(CARTPOLE_HIGH)
-    probe = check_env_id(env_id)
-    space = probe.observation_space
-    probe.close()
-    if not (isinstance(space, gym.spaces.Box) and space.shape and len(space.shape) == 1
-            and np.isfinite(space.low).all() and np.isfinite(space.high).all()):
-        raise ConfigError("env", env_id, f"tile coding needs a bounded vector observation, {env_id} has {space}; "
-                          "try CartPole-v1 or MountainCar-v0")
-    return space.low.tolist(), space.high.tolist()
-
-
 # --- the swapped components ----------------------------------------------------------------------
 def make_network(cfg: Config, env, num_actions: int) -> LinearQ:
     """Q(s, ·; w) = Σ_{i ∈ tiles(s)} w[i, ·], w = 0 at the start."""
-    low, high = observation_range(cfg.env)
-    size = cfg.num_tilings * (cfg.num_tiles + 1) ** len(low)
-    if size > MAX_TILES:
-        raise ConfigError("num_tiles", cfg.num_tiles, f"{cfg.num_tilings} tilings × {cfg.num_tiles + 1}^{len(low)} "
-                          f"tiles of {cfg.env} is {size} weights per action, above the dense limit {MAX_TILES}")
-    return LinearQ(TileCoder(low, high, cfg.num_tilings, cfg.num_tiles), num_actions)
+    return tile_coded_q(cfg.env, cfg.num_tilings, cfg.num_tiles, num_actions)
 
 
 def transitions_per_update(cfg: Config) -> int:

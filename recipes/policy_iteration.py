@@ -13,10 +13,9 @@ from dataclasses import dataclass
 
 from modules.tabular import dp
 from recipes.common.config import check_int, main
-from recipes.common.report import policy_line, q_table, tabular_results, values_table
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
-from recipes.common.tabular import DPConfig, build_env
+from recipes.common.tabular import DPConfig, build_env, dp_report
 
 
 @dataclass
@@ -30,16 +29,6 @@ class Config(DPConfig):
             check_int(self, "eval_sweeps")
 
 
-def report(run: Run, mdp, V, gamma: float, **extra) -> dict:
-    """Prints V*, Q* and π* as the book does and writes summary.json (shared with value_iteration)."""
-    Q = dp.q_from_v(mdp, V, gamma)
-    run.print(f"V* of {mdp.name}, γ = {gamma}:")
-    run.print(values_table(mdp, {"V*": V}, ""))
-    run.print("\n" + q_table(mdp, Q) + "\n\n" + policy_line(mdp, Q))
-    run.log({f"V/{n}": v for n, v in zip(mdp.state_names, V.tolist())}, step=0)
-    return run.finish(**extra, **tabular_results(mdp, V=V, Q=Q))
-
-
 def train(cfg: Config) -> dict:
     cfg.validate()
     seed_everything(cfg.seed)
@@ -48,7 +37,7 @@ def train(cfg: Config) -> dict:
         # π_0 = uniform random; repeat: V ← evaluate(π), π ← greedy(V), until π is stable
         pi, V, iterations = dp.policy_iteration(mdp, cfg.gamma, cfg.theta, eval_sweeps=cfg.eval_sweeps)
         run.print(f"policy iteration converged after {iterations} improvements\n")
-        return report(run, mdp, V, cfg.gamma, iterations=iterations)
+        return dp_report(run, mdp, V, cfg.gamma, iterations=iterations)
 
 
 if __name__ == "__main__":

@@ -13,10 +13,7 @@ from dataclasses import dataclass
 
 from modules.tabular import td
 from recipes.common.config import main
-from recipes.common.run import Run
-from recipes.common.seeding import seed_everything
-from recipes.common.tabular import (TDControlConfig, budgets_tensor, build_env, mean_over_runs, reference_values,
-                                    report_budgets)
+from recipes.common.tabular import TDControlConfig, td_control
 
 
 @dataclass
@@ -24,24 +21,9 @@ class Config(TDControlConfig):
     pass
 
 
-def control(cfg: TDControlConfig, recipe: str, algorithm, title: str) -> dict:
-    """Runs a TD control ``algorithm(mdp, runs) -> Q`` over every budget × run and reports the table."""
-    cfg.validate()
-    g = seed_everything(cfg.seed)
-    mdp = build_env(cfg)
-    budgets = budgets_tensor(cfg.num_updates, cfg.num_runs)
-    with Run(recipe, cfg, env=cfg.env) as run, run.progress(max(cfg.num_updates), "steps") as bar:
-        runs = td.Runs(mdp, budgets, eps_start=cfg.epsilon_start, eps_end=cfg.epsilon_end, generator=g, progress=bar)
-        Q = algorithm(mdp, runs)
-        means = dict(zip(cfg.num_updates, mean_over_runs(Q, len(cfg.num_updates), cfg.num_runs)))
-        run.print(f"{title}, V(s) = max_a Q(s, a), {mdp.name}, γ = {cfg.gamma}, α = {cfg.alpha}, "
-                  f"ε {cfg.epsilon_start} → {cfg.epsilon_end}, mean of {cfg.num_runs} runs:")
-        return run.finish(**report_budgets(run, mdp, means, label="updates", reference=reference_values(mdp, cfg.gamma)))
-
-
 def train(cfg: Config) -> dict:
     # Q(S,A) ← Q(S,A) + α [R + γ max_a Q(S',a) − Q(S,A)]   (modules/tabular/td.py: q_learning)
-    return control(cfg, "q_learning", lambda mdp, runs: td.q_learning(mdp, cfg.gamma, cfg.alpha, runs), "Q-learning")
+    return td_control(cfg, "q_learning", lambda mdp, runs: td.q_learning(mdp, cfg.gamma, cfg.alpha, runs), "Q-learning")
 
 
 if __name__ == "__main__":

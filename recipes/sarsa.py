@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 from modules.tabular import td
 from recipes.common.config import main
-from recipes.common.tabular import TDControlConfig
-from recipes.q_learning import control
+from recipes.common.tabular import TDControlConfig, td_control
 
 
 @dataclass
@@ -24,7 +23,7 @@ class Config(TDControlConfig):
 
 def train(cfg: Config) -> dict:
     # Q(S,A) ← Q(S,A) + α [R + γ Q(S',A') − Q(S,A)], A' ε-greedy   (modules/tabular/td.py: sarsa)
-    return control(cfg, "sarsa", lambda mdp, runs: td.sarsa(mdp, cfg.gamma, cfg.alpha, runs), "SARSA")
+    return td_control(cfg, "sarsa", lambda mdp, runs: td.sarsa(mdp, cfg.gamma, cfg.alpha, runs), "SARSA")
 
 
 if __name__ == "__main__":

@@ -15,8 +15,7 @@ from modules.tabular import dp
 from recipes.common.config import main
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
-from recipes.common.tabular import DPConfig, build_env
-from recipes.policy_iteration import report
+from recipes.common.tabular import DPConfig, build_env, dp_report
 
 
 @dataclass
@@ -31,7 +30,7 @@ def train(cfg: Config) -> dict:
     with Run("value_iteration", cfg, env=cfg.env) as run:
         V, _, sweeps = dp.value_iteration(mdp, cfg.gamma, cfg.theta)
         run.print(f"value iteration converged after {sweeps} sweeps\n")
-        return report(run, mdp, V, cfg.gamma, sweeps=sweeps)
+        return dp_report(run, mdp, V, cfg.gamma, sweeps=sweeps)
 
 
 if __name__ == "__main__":

@@ -258,7 +258,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
         # an env restarted at a resume (one that cannot be saved) drops the unfinished episodes and returns
         source = make_collector(cfg, env, actor, on_restart=[p.clear for p in (batcher, scaler) if p is not None])
-        tr.track(loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler,
+        tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler,
                  episodes=batcher, source=source)
 
         def count_step(loss):  # the NaN guard, then one more gradient step

@@ -1,4 +1,5 @@
-"""What the Part I recipes share: building the environment, sampling configs, and book-style reports."""
+"""What the Part I recipes share: building the environment, sampling configs, the TD control loop over budgets,
+and book-style reports."""
 
 from __future__ import annotations
 
@@ -8,12 +9,13 @@ import torch
 
 from envs.factory import check_mdp, make_finite_env, parse_env_kwargs
 from envs.finite_mdp import FiniteMDP
-from modules.tabular import dp
+from modules.tabular import dp, td
 from modules.tabular.policies import v_from_q
 from recipes.common.config import TabularConfig, check_int, check_positive, check_unit
 from recipes.common.plots import line_plot
-from recipes.common.report import tabular_results, values_table
+from recipes.common.report import policy_line, q_table, tabular_results, values_table
 from recipes.common.run import Run
+from recipes.common.seeding import seed_everything
 
 
 @dataclass
@@ -120,3 +122,29 @@ def report_budgets(run: Run, env, tables: dict, *, label: str, reference: torch.
     last = per_budget[str(max(tables, key=int))]
     return {"per_budget": per_budget, **last}
 
+
+
+def td_control(cfg: TDControlConfig, recipe: str, algorithm, title: str) -> dict:
+    """Runs a TD control ``algorithm(mdp, runs) -> Q`` over every budget × run and reports the table
+    (SARSA, Q-learning)."""
+    cfg.validate()
+    g = seed_everything(cfg.seed)
+    mdp = build_env(cfg)
+    budgets = budgets_tensor(cfg.num_updates, cfg.num_runs)
+    with Run(recipe, cfg, env=cfg.env) as run, run.progress(max(cfg.num_updates), "steps") as bar:
+        runs = td.Runs(mdp, budgets, eps_start=cfg.epsilon_start, eps_end=cfg.epsilon_end, generator=g, progress=bar)
+        Q = algorithm(mdp, runs)
+        means = dict(zip(cfg.num_updates, mean_over_runs(Q, len(cfg.num_updates), cfg.num_runs)))
+        run.print(f"{title}, V(s) = max_a Q(s, a), {mdp.name}, γ = {cfg.gamma}, α = {cfg.alpha}, "
+                  f"ε {cfg.epsilon_start} → {cfg.epsilon_end}, mean of {cfg.num_runs} runs:")
+        return run.finish(**report_budgets(run, mdp, means, label="updates", reference=reference_values(mdp, cfg.gamma)))
+
+
+def dp_report(run: Run, mdp, V, gamma: float, **extra) -> dict:
+    """Prints V*, Q* and π* as the book does and writes summary.json (policy and value iteration)."""
+    Q = dp.q_from_v(mdp, V, gamma)
+    run.print(f"V* of {mdp.name}, γ = {gamma}:")
+    run.print(values_table(mdp, {"V*": V}, ""))
+    run.print("\n" + q_table(mdp, Q) + "\n\n" + policy_line(mdp, Q))
+    run.log({f"V/{n}": v for n, v in zip(mdp.state_names, V.tolist())}, step=0)
+    return run.finish(**extra, **tabular_results(mdp, V=V, Q=Q))
