@@ -26,9 +26,9 @@ the machine's load hits both alike):
   (``on_policy.normalize``); ``epochs`` passes of random minibatches (the last partial one dropped); loss =
   clipped surrogate + ``value_coef``·MSE + entropy bonus; the recipe's optimiser (``on_policy.make_optimizer``:
   Adam, fused, π and V param groups); grad-norm clip over all parameters; ε from ``ppo.clip_epsilon`` at the
-  frames before each batch. MuJoCo observation normalisation is envs/obs_norm.py's, written again here:
-  running mean/var (float64) over each step's true next observations and the first observations of the envs
-  that reset, then clip ±10; with the MuJoCo CPU settings, rewards are divided by the running std of each env's
+  frames before each batch. MuJoCo observation normalisation is envs/obs_norm.py's, written again here on
+  the same running mean/var (envs/running_stats.py, float64) over each step's true next observations and the
+  first observations of the envs that reset, then clip ±10; with the MuJoCo CPU settings, rewards are divided by the running std of each env's
   discounted return (updated with the batch's returns first), and the learning rates decay linearly to 0. The evaluation protocol is the
   recipe's: every ``eval_every`` frames and at the end, the first episode of each of ``eval_episodes`` separate
   envs, deterministic (argmax / Gaussian mean), observations normalised by the training statistics, frozen.
@@ -70,7 +70,7 @@ from torch import nn
 
 from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
                                true_next_obs)
-from envs.gym_envs import is_mujoco
+from envs.running_stats import RunningMeanStd
 from recipes import ppo
 from recipes.common import learning, on_policy
 
@@ -90,25 +90,11 @@ perf = time.perf_counter
 # =====================================================================================================
 # The configuration: the recipe's, as ppo.train resolves it
 # =====================================================================================================
-def as_train_resolves(cfg: ppo.Config) -> ppo.Config:
-    """The config ``ppo.train`` runs: ppo.Config applies its CPU MuJoCo preset at construction already."""
-    return cfg
-
-
 def recipe_config(env_id: str, **budget) -> ppo.Config:
-    """``ppo.Config(env=env_id)`` as ``ppo.train`` resolves it, with ``budget`` (total_frames, eval_every) set.
-
-    ``ppo.train`` applies its preset again to every option equal to the Config default, so a budget equal to a
-    default (e.g. 200_000 frames on HalfCheetah) would be replaced by the preset's; refuse it rather than let
-    the two sides train on different budgets."""
-    cfg = dataclasses.replace(as_train_resolves(ppo.Config(env=env_id)), **budget)
+    """``ppo.Config(env=env_id, **budget)``: the recipe's settings (its CPU MuJoCo preset on HalfCheetah) with
+    ``budget`` (total_frames, eval_every) given, so kept whatever its value."""
+    cfg = ppo.Config(env=env_id, **budget)
     cfg.validate()
-    again = as_train_resolves(cfg)
-    if again != cfg:
-        changed = {f.name: (getattr(cfg, f.name), getattr(again, f.name)) for f in dataclasses.fields(cfg)
-                   if getattr(cfg, f.name) != getattr(again, f.name)}
-        raise ValueError(f"{env_id}: ppo.train would change {changed} (given value equals the Config default, "
-                         "so its preset overrides it); pick a slightly different value")
     return cfg
 
 
@@ -171,27 +157,17 @@ class PlainActor(nn.Module):
 
 
 class RunningObsNorm:
-    """Running mean/var over every observation (each counted once; count starts at 1e-4, float64, as gymnasium's
-    RunningMeanStd), then (x − mean) / sqrt(var + 1e-8) clipped to ±clip: what envs/obs_norm.py computes."""
+    """Running mean/var over every observation (each counted once; envs/running_stats.py's RunningMeanStd, as
+    envs/obs_norm.py), then (x − mean) / sqrt(var + 1e-8) clipped to ±clip: what envs/obs_norm.py computes."""
 
     def __init__(self, dim: int, clip: float = 10.0):
-        self.count, self.clip = 1e-4, clip
-        self.mean = torch.zeros(dim, dtype=torch.float64)
-        self.var = torch.ones(dim, dtype=torch.float64)
+        self.stats, self.clip = RunningMeanStd((dim,)), clip
 
     def update(self, x: torch.Tensor) -> None:
-        x = x.to(torch.float64)
-        n = x.shape[0]
-        if n == 0:
-            return
-        total = self.count + n
-        delta = x.mean(0) - self.mean
-        self.var = (self.var * self.count + x.var(0, unbiased=False) * n + delta.pow(2) * self.count * n / total) / total
-        self.mean = self.mean + delta * n / total
-        self.count = total
+        self.stats.update(x)
 
     def loc_scale(self) -> tuple[torch.Tensor, torch.Tensor]:
-        return self.mean.float(), (self.var + 1e-8).sqrt().float()
+        return self.stats.mean.float(), (self.stats.var + 1e-8).sqrt().float()
 
     def __call__(self, x: torch.Tensor, loc_scale=None) -> torch.Tensor:
         loc, scale = loc_scale if loc_scale is not None else self.loc_scale()
@@ -276,13 +252,13 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
         if continuous else None
     actor = PlainActor(obs_dim, action_dim, continuous, cfg.hidden, cfg.activation)
     critic = plain_mlp(obs_dim, cfg.hidden, cfg.activation, 1)
-    optim = on_policy.make_optimizer(cfg, actor, critic)  # the recipe's optimiser: fused Adam, π and V groups
+    optim = on_policy.make_optimizer(cfg, None, actor, critic)  # the recipe's optimiser: fused Adam, π and V groups
     params = [p for group in optim.param_groups for p in group["params"]]
     norm = RunningObsNorm(obs_dim) if on_policy.uses_obs_norm(cfg) else None
     base_lrs = [group["lr"] for group in optim.param_groups]
     scale_rewards = cfg.reward_norm
     g, g_buf = torch.zeros(cfg.num_envs), torch.zeros(cfg.rollout_len, cfg.num_envs)
-    g_mean, g_var, g_count = torch.tensor(0.0, dtype=torch.float64), torch.tensor(1.0, dtype=torch.float64), 1e-4
+    g_stats = RunningMeanStd()  # of the running returns, for the reward scale
     N, T = cfg.num_envs, cfg.rollout_len
     B = N * T
     obs_buf = torch.zeros(T, N, obs_dim)
@@ -338,12 +314,8 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
                 else:
                     obs = nxt
         if scale_rewards:  # r / std(G), the statistics updated with this batch's returns first
-            x = g_buf.reshape(-1).to(torch.float64)
-            n, total = x.numel(), g_count + x.numel()
-            delta = x.mean() - g_mean
-            g_var = (g_var * g_count + x.var(unbiased=False) * n + delta ** 2 * g_count * n / total) / total
-            g_mean, g_count = g_mean + delta * n / total, total
-            rew_buf /= float((g_var + 1e-8).sqrt())
+            g_stats.update(g_buf)
+            rew_buf /= float((g_stats.var + 1e-8).sqrt())
         timers["collect"] += perf() - t
         # ---- A_t by GAE under θ_old, normalised over the batch ----
         t = perf()
@@ -550,9 +522,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--halfcheetah-frames", type=int, default=HALFCHEETAH_FRAMES, metavar="N",
                    help=f"HalfCheetah training frames per run (default {HALFCHEETAH_FRAMES}; the recipe's CPU "
                         f"preset trains {ppo.CPU_MUJOCO['total_frames']}); a run ends at the first whole batch "
-                        f"({ppo.CPU_MUJOCO['num_envs'] * ppo.CPU_MUJOCO['rollout_len']} frames) at or past it. "
-                        f"{ppo.Config().total_frames} is refused: it equals the Config default, which ppo.train "
-                        "replaces by the preset's")
+                        f"({ppo.CPU_MUJOCO['num_envs'] * ppo.CPU_MUJOCO['rollout_len']} frames) at or past it)")
     p.add_argument("--target", type=float, default=TARGET_RETURN,
                    help=f"CartPole evaluation return for the time-to-target columns (default {TARGET_RETURN:g})")
     p.add_argument("--quick", action="store_true",
@@ -586,7 +556,7 @@ def configs(args) -> dict[str, ppo.Config]:
     out = {}
     for key in args.envs:
         env_id = ENVS[key]
-        base = as_train_resolves(ppo.Config(env=env_id))
+        base = ppo.Config(env=env_id)
         if args.quick:
             fpb = base.frames_per_batch
             budget = dict(total_frames=2 * fpb, eval_every=fpb if key == "cartpole" else 2 * fpb)

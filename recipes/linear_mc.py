@@ -11,9 +11,10 @@ Algorithm (book 6.x):
 
 Features x(s, a):
     CartPole-v1 (or another env with a bounded observation): the book's tile coding, 8 tilings × 16 tiles,
-        one weight per (tile, action) — the same LinearQ as recipes/linear_q.py. Episodes come from a TorchRL
-        Collector over 8 batched envs; each env's steps are gathered by trajectory id until its episode ends,
-        then G_t = reward2go(R) and the update runs over that episode.
+        one weight per (tile, action) — the same LinearQ as recipes/linear_q.py (modules/tile_coding.py:
+        tile_coded_q). Episodes come from a TorchRL Collector over 8 batched envs; each env's steps wait in an
+        EpisodeBatcher (modules/episodes.py) until its episode ends, then G_t = discounted_returns(R) and the
+        update runs over that episode.
     service-dog (or student, casino, max-bias): one-hot(s) ⊕ one-hot(a), the book's features, so
         Q(s, a) = w_s + w_a cannot represent Q* exactly; --features state-action uses one-hot(s, a) instead
         (linear in a tabular code, so it is tabular every-visit MC with a constant step size). The runs are
@@ -37,26 +38,33 @@ episodes; our runs are independent. About 13 s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import ClassVar, Literal
 
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
 from torchrl.modules import EGreedyModule, QValueActor
-from torchrl.objectives.value.functional import reward2go
 
 from envs.book_mdps import BOOK_MDPS
 from envs.factory import check_mdp
 from envs.gym_envs import make_gym_env, require_discrete
-from modules.tabular.policies import epsilon_greedy, linear_epsilon
-from modules.tabular.returns import discounted_returns
+from modules.episodes import EpisodeBatcher, split_episodes
+from modules.exploration import decay_epsilon, linear_epsilon
+from modules.returns import discounted_returns
+from modules.tabular.policies import epsilon_greedy
+from modules.tile_coding import tile_coded_q
 from recipes.common.config import check_int, check_positive, check_unit, main
 from envs.errors import ConfigError
-from recipes.common.learning import LearningConfig, Trainer, apply_preset
+from recipes.common.collector_source import CollectorSource, ReturnEvaluator
+from recipes.common.learning import LearningConfig, Trainer
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
 from recipes.common.tabular import reference_values, report_budgets
-from recipes.linear_q import make_network
+
+
+# linear_mc_service_dog_mdp.py and linear_mc_cartpole.py (50 iterations × 2e4 steps, one env).
+FINITE = dict(gamma=0.9, lr=0.01, epsilon_decay_frames=5_000)
+BOOK_CARTPOLE = dict(num_envs=1, frames_per_batch=1, lr=0.0025, epsilon_decay_frames=100_000, total_frames=1_000_000,
+                     eval_every=20_000, checkpoint_every=100_000)
 
 
 @dataclass
@@ -94,6 +102,11 @@ class Config(LearningConfig):
     total_frames: int = 200_000
     eval_every: int = 10_000
 
+    PRESETS: ClassVar = {"cpu": {"finite MDP": FINITE}, "book": {"finite MDP": FINITE, "gymnasium": BOOK_CARTPOLE}}
+
+    def env_family(self) -> str:
+        return "finite MDP" if self.env in BOOK_MDPS else "gymnasium"
+
     def validate(self) -> None:
         super().validate()
         check_unit(self, "gamma")
@@ -110,51 +123,11 @@ class Config(LearningConfig):
                               f"must be a multiple of --num-envs {self.num_envs}")
 
 
-# linear_mc_service_dog_mdp.py and linear_mc_cartpole.py (50 iterations × 2e4 steps, one env).
-FINITE = dict(gamma=0.9, lr=0.01, epsilon_decay_frames=5_000)
-BOOK_CARTPOLE = dict(num_envs=1, frames_per_batch=1, lr=0.0025, epsilon_decay_frames=100_000, total_frames=1_000_000,
-                     eval_every=20_000, checkpoint_every=100_000)
-
-
 def train(cfg: Config) -> dict:
-    if cfg.env in BOOK_MDPS:
-        return train_finite(apply_preset(cfg, FINITE))
-    if cfg.preset == "book":
-        cfg = apply_preset(cfg, BOOK_CARTPOLE)
-    return train_gym(cfg)
+    return train_finite(cfg) if cfg.env in BOOK_MDPS else train_gym(cfg)
 
 
 # --- CartPole: tile coding, episodes from a Collector ---------------------------------------------
-class EpisodeAssembler:
-    """Whole episodes out of a Collector's [num_envs, T] batches: each env's steps are kept until its episode ends.
-
-    The Trainer resets the envs after each checkpoint: the running episodes then stop without a done and get new
-    trajectory ids. Those cut episodes are dropped, since their returns are unknown.
-    """
-
-    def __init__(self):
-        self.pending: dict[int, tuple[int, list]] = {}  # env → (trajectory id, [(obs, action, reward) chunks])
-
-    def finished(self, data) -> list[tuple[torch.Tensor, torch.Tensor, torch.Tensor]]:
-        obs, reward = data["observation"], data["next", "reward"].squeeze(-1)
-        action = data["action"].argmax(-1) if data["action"].shape != reward.shape else data["action"]  # one-hot
-        done, traj = data["next", "done"].squeeze(-1), data["collector", "traj_ids"]
-        out = []
-        for i in range(data.shape[0]):
-            tid, chunks = self.pending.get(i, (None, []))
-            if tid != int(traj[i, 0]):
-                chunks = []  # a new episode (or the old one was cut by a reset)
-            start = 0
-            for end in (done[i].nonzero().squeeze(-1) + 1).tolist():
-                chunks.append((obs[i, start:end], action[i, start:end], reward[i, start:end]))
-                out.append(tuple(torch.cat(c) for c in zip(*chunks)))
-                chunks, start = [], end
-            if start < data.shape[1]:
-                chunks.append((obs[i, start:], action[i, start:], reward[i, start:]))
-            self.pending[i] = (int(traj[i, -1]), chunks)
-        return out
-
-
 def train_gym(cfg: Config) -> dict:
     cfg.validate()
     if cfg.features != "book":
@@ -163,25 +136,28 @@ def train_gym(cfg: Config) -> dict:
     seed_everything(cfg.seed)
     env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed)
     eval_env = make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, render=cfg.save_video)
-    q_net = make_network(cfg, env, num_actions)  # Q(s, ·; w) = Σ_{i ∈ tiles(s)} w[i, ·], w = 0
+    q_net = tile_coded_q(cfg.env, cfg.num_tilings, cfg.num_tiles, num_actions)  # Σ_{i ∈ tiles(s)} w[i, ·], w = 0
     actor = QValueActor(q_net, in_keys=["observation"], spec=env.action_spec)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy in Q
     w, alpha = q_net.w.data, cfg.lr  # w[tile, action]
-    assembler = EpisodeAssembler()
+    batcher = EpisodeBatcher()  # each env's unfinished episode, until it ends
 
-    with Trainer("linear_mc", cfg, eval_env=eval_env, eval_policy=actor) as tr:
-        tr.track(q=q_net, explore=explore)
-        collector = Collector(env, policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
-                              auto_register_policy_transforms=False)
-        for data in tr.batches(collector):
-            explore.step(data.numel())
-            for obs, a, r in assembler.finished(data):
-                terminal = torch.zeros_like(r, dtype=torch.bool)
-                terminal[-1] = True  # the episode ends after its last step (a 500-step truncation counts as the end)
-                G = reward2go(r.unsqueeze(-1), terminal.unsqueeze(-1), cfg.gamma).squeeze(-1)  # G_t, t = 0 … T−1
-                tiles = q_net.coder(obs)  # [T, K] the active tiles of each S_t
+    evaluate = ReturnEvaluator(actor, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video)
+    with Trainer("linear_mc", cfg, evaluate=evaluate) as tr:
+        # an env restarted at a resume (one that cannot be saved) drops its unfinished episode
+        source = CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed,
+                                 on_restart=[batcher.clear])
+        tr.track(q=q_net, explore=explore, episodes=batcher, source=source)
+        for data in tr.batches(source):
+            decay_epsilon(explore, data.numel())
+            finished = batcher.add(data)  # the episodes that ended in this batch, back to back, or None
+            for ep in split_episodes(finished) if finished is not None else ():
+                # the episode ends after its last step (a 500-step truncation counts as the end)
+                G = discounted_returns(ep["next", "reward"].squeeze(-1), cfg.gamma)  # G_t, t = 0 … T−1
+                a = ep["action"].argmax(-1) if ep["action"].dim() > 1 else ep["action"]  # one-hot → index
+                tiles = q_net.coder(ep["observation"])  # [T, K] the active tiles of each S_t
                 # ---- the update: w ← w + α (G_t − Q(S_t, A_t; w)) x(S_t, A_t), for t = 0 … T−1 in order ---
                 for t in range(len(G)):
                     q = w[tiles[t], a[t]].sum()  # Q(S_t, A_t; w) = Σ of the K active weights

@@ -88,11 +88,12 @@ def test_quick_prints_tables_with_finite_numbers(tmp_path, capsys):
     assert re.search(r"loadavg at start [\d.]+ [\d.]+ [\d.]+, at end", printed)
 
 
-def test_budget_equal_to_a_config_default_is_refused():
-    """ppo.train would replace a HalfCheetah budget equal to the Config default (200k) by CPU_MUJOCO's."""
-    with pytest.raises(ValueError, match="total_frames"):
-        ppo_speed.recipe_config("HalfCheetah-v5", total_frames=ppo.Config().total_frames)
+def test_budget_equal_to_a_config_default_is_kept():
+    """A HalfCheetah budget equal to the Config default (200k) is given, so the CPU MuJoCo preset leaves it alone
+    (it used to be replaced by the preset's, and the benchmark had to refuse it)."""
+    assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=ppo.Config().total_frames).total_frames == 200_000
     assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=100_000).total_frames == 100_000
+    assert ppo_speed.recipe_config("HalfCheetah-v5").total_frames == ppo.CPU_MUJOCO["total_frames"]
 
 
 def test_help_explains_every_option(capsys):
@@ -104,9 +105,8 @@ def test_help_explains_every_option(capsys):
         assert option in text
 
 
-def test_refused_budget_is_a_usage_error():
-    with pytest.raises(SystemExit):
-        ppo_speed.parse_args(["--envs", "halfcheetah", "--halfcheetah-frames", str(ppo.Config().total_frames)])
+def test_a_budget_equal_to_the_default_is_accepted():
+    ppo_speed.parse_args(["--envs", "halfcheetah", "--halfcheetah-frames", str(ppo.Config().total_frames)])
 
 
 @pytest.mark.parametrize("env_id", ["CartPole-v1", "HalfCheetah-v5"])
@@ -154,8 +154,8 @@ def test_plain_gae_loss_and_gradients_equal_the_recipe_on_one_batch(env_id):
         assert torch.allclose(adv + v, t(data["value_target"]), atol=1e-5)
         data["advantage"] = on_policy.normalize(data["advantage"])
     flat = data.reshape(-1)
-    ours_opt = on_policy.make_optimizer(cfg, actor, value)
-    plain_opt = on_policy.make_optimizer(cfg, pa, pc)
+    ours_opt = on_policy.make_optimizer(cfg, None, actor, value)
+    plain_opt = on_policy.make_optimizer(cfg, None, pa, pc)
     ours_params = [p for g in ours_opt.param_groups for p in g["params"]]
     plain_params = {id(p): p for g in plain_opt.param_groups for p in g["params"]}
     eps = 0.002  # small, so that the clip acts after the first Adam step
