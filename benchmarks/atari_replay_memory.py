@@ -29,6 +29,7 @@ import torch
 from tensordict import TensorDict
 
 from modules.frame_replay import FrameStackReplay
+from recipes.common.config import configure_process
 
 STACK, H, W, ACTIONS = 4, 84, 84, 6
 GOAL_BYTES = 8e9
@@ -130,7 +131,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--sample-batches", type=int, default=200, help="timed sample() calls of 32")
     parser.add_argument("--out", default=str(DEFAULT_OUT))
     args = parser.parse_args(argv)
-    torch.set_num_threads(1)
+    configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
 
     stream = SyntheticAtari(args.num_envs, args.episode_length)
     base = proc_status()

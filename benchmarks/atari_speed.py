@@ -51,6 +51,7 @@ from benchmarks.common import fmt, loadavg, log, source_state
 from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
                                   time_per_call, timed_make_buffer)
 from envs.gym_envs import _atari, make_gym_env, require_discrete
+from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
 
@@ -329,7 +330,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    torch.set_num_threads(1)
+    configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
     N = args.num_envs
     load_start = loadavg()
     source = source_state(RECIPE_FILES)

@@ -59,6 +59,7 @@ from torch import nn
 
 from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
                                true_next_obs)
+from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
 
@@ -623,7 +624,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    torch.set_num_threads(1)
+    configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
     overrides = dict(QUICK_OVERRIDES) if args.quick else {}
     if args.total_frames is not None:
         overrides["total_frames"] = args.total_frames

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import torch
 
+from recipes.common.config import configure_process
 from recipes import ppo
 
 PEERS = {"CleanRL ppo_continuous_action (v4)": 1442.6, "Tianshou PPO (v3)": 5783.9, "RL Zoo PPO (v3)": 5819.1}
@@ -34,7 +35,7 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--eval-every", type=int, default=50_000, help="evaluate every this many steps")
     p.add_argument("--out", default="benchmarks/out/ppo_halfcheetah.json", help="where the JSON summary goes")
     args = p.parse_args(argv)
-    torch.set_num_threads(1)
+    configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
     out = Path(args.out)
     rows = []
     for seed in args.seeds:

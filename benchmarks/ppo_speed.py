@@ -71,6 +71,7 @@ from torch import nn
 from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
                                true_next_obs)
 from envs.running_stats import RunningMeanStd
+from recipes.common.config import configure_process
 from recipes import ppo
 from recipes.common import learning, on_policy
 
@@ -641,7 +642,7 @@ def print_tables(key: str, cfg: ppo.Config, runs: dict, ratios: dict, args) -> N
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    torch.set_num_threads(1)
+    configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
     cfgs = configs(args)
     seeds = {k: list(range(args.first_seed, args.first_seed + (args.seeds if k == "cartpole" else
                                                                  args.halfcheetah_seeds))) for k in cfgs}

@@ -15,35 +15,26 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs import Transform
 
+from envs.running_stats import RunningMeanStd
+
 
 class RunningObsNorm(Transform):
-    """(o − mean) / sqrt(var + 1e-8), clipped to ±clip, with mean and var over all observations seen so far."""
+    """(o − mean) / sqrt(var + 1e-8), clipped to ±clip, with mean and var over all observations seen so far
+    (``stats``, a RunningMeanStd: its buffers are this transform's state_dict)."""
 
     def __init__(self, obs_dim: int, *, key: str = "observation", clip: float = 10.0, frozen: bool = False):
         super().__init__(in_keys=[key], out_keys=[key])
         self.key, self.clip, self.frozen = key, clip, frozen
-        self.register_buffer("mean", torch.zeros(obs_dim, dtype=torch.float64))
-        self.register_buffer("var", torch.ones(obs_dim, dtype=torch.float64))
-        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))  # as gymnasium's RunningMeanStd
+        self.stats = RunningMeanStd((obs_dim,))
 
-    @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
-        """Merges a batch [B, D] into the running mean/var (parallel variance formula)."""
-        if self.frozen or x.numel() == 0:
-            return
-        x = x.reshape(-1, self.mean.numel()).to(torch.float64)
-        n = x.shape[0]
-        batch_mean, batch_var = x.mean(0), x.var(0, unbiased=False)
-        total = self.count + n
-        delta = batch_mean - self.mean
-        m2 = self.var * self.count + batch_var * n + delta.pow(2) * self.count * n / total
-        self.mean += delta * n / total
-        self.var.copy_(m2 / total)
-        self.count.copy_(total)
+        """Merges a batch [B, D] into the running mean/var (a frozen transform keeps its statistics)."""
+        if not self.frozen:
+            self.stats.update(x)
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
-        z = (x - self.mean.to(x.dtype)) / torch.sqrt(self.var.to(x.dtype) + 1e-8)
-        return z.clamp(-self.clip, self.clip)
+        mean, var = self.stats.mean.to(x.dtype), self.stats.var.to(x.dtype)
+        return ((x - mean) / torch.sqrt(var + 1e-8)).clamp(-self.clip, self.clip)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         obs = next_tensordict.get(self.key)

@@ -1,11 +1,13 @@
-"""What TorchRL lacks for the book's policy-gradient recipes: Monte Carlo returns over complete episodes, the
-γ^t weights of REINFORCE, a critic-free policy-gradient loss, and whole-episode batches.
+"""What TorchRL lacks for the book's policy-gradient recipes: the γ^t weights of REINFORCE, a critic-free
+policy-gradient loss, and reward scaling by the running std of the return.
 
-    G = mc_returns(reward, done, γ)                  # G_t = Σ_k γ^k r_{t+k+1}, reset at episode ends
     w = gamma_t(done, γ)                             # γ^t, t = step index inside its episode
     loss = PolicyGradientLoss(actor)(td)             # −mean(log π(a_t|s_t) · advantage_t) − c_H · H(π)
+    reward = ReturnScaler(γ)(reward, done)           # r_t / std(running discounted return)
 
-TorchRL's ReinforceLoss and A2CLoss both demand a critic, so plain REINFORCE (book 9.3) uses PolicyGradientLoss.
+Monte Carlo returns G_t are modules/returns.py's ``discounted_returns``; whole-episode batches are
+modules/episodes.py's ``EpisodeBatcher``. TorchRL's ReinforceLoss and A2CLoss both demand a critic, so plain
+REINFORCE (book 9.3) uses PolicyGradientLoss.
 """
 
 from __future__ import annotations
@@ -13,13 +15,15 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
-from torchrl.objectives.value.functional import reward2go
+
+from envs.running_stats import RunningMeanStd
+from modules.episodes import EpisodeBatcher  # noqa: F401  (still imported from here by recipes/common/on_policy.py)
+from modules.returns import discounted_returns
 
 
 def mc_returns(reward: torch.Tensor, done: torch.Tensor, gamma: float) -> torch.Tensor:
-    """G_t = r_{t+1} + γ G_{t+1} along dim 0 (time), with G = 0 after a step whose ``done`` is set.
-    ``reward``/``done``: [T, 1]; every episode must end inside the sequence (no bootstrapping)."""
-    return reward2go(reward, done, gamma=gamma, time_dim=-2)
+    """G_t of [T, 1] steps (still imported by recipes/reinforce*.py; to go once they call discounted_returns)."""
+    return discounted_returns(reward, gamma, done=done, time_dim=-2)
 
 
 def gamma_t(done: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -54,51 +58,28 @@ class PolicyGradientLoss(nn.Module):
         return out
 
 
-class EpisodeBatcher:
-    """Turns fixed-length collector batches [N, T] into batches of complete episodes, for Monte Carlo returns.
-
-    Each env's unfinished episode waits for the next batch; ``add`` returns the episodes that ended (flattened to
-    [M], each one ending at a done step) or None. An episode that straddles two batches was acted by two
-    consecutive policies θ_k, θ_k+1 (the book updates after every episode, so its episodes use one θ).
-    ``clear`` forgets unfinished episodes (the trainer calls it when the envs start new episodes)."""
-
-    def __init__(self):
-        self.pending: list[TensorDictBase | None] = []
-
-    def clear(self) -> None:
-        self.pending = []
-
-    def add(self, data: TensorDictBase) -> TensorDictBase | None:
-        if not self.pending:
-            self.pending = [None] * data.shape[0]
-        complete = []
-        for i in range(data.shape[0]):
-            seg = data[i] if self.pending[i] is None else torch.cat([self.pending[i], data[i]], 0)
-            ends = seg["next", "done"].reshape(-1).nonzero()
-            if ends.numel() == 0:
-                self.pending[i] = seg
-                continue
-            cut = int(ends[-1]) + 1
-            complete.append(seg[:cut])
-            self.pending[i] = seg[cut:] if cut < seg.shape[0] else None
-        return torch.cat(complete, 0) if complete else None
-
-
 class ReturnScaler(nn.Module):
     """r_t / std(G) with G the running discounted return of each env (G ← γ G + r_t, reset at episode ends),
-    as gymnasium's NormalizeReward: rewards keep their sign and mean, returns get a unit scale (MuJoCo PPO)."""
+    as gymnasium's NormalizeReward: rewards keep their sign and mean, returns get a unit scale (MuJoCo PPO).
+
+    The state_dict holds the statistics of G (``stats.*``) and each env's running G (``_extra_state``), so a
+    run resumed mid-episode scales as the uninterrupted one."""
 
     def __init__(self, gamma: float):
         super().__init__()
         self.gamma = gamma
-        self.g = torch.zeros(0)  # not checkpointed: episodes restart right after every checkpoint
-        self.register_buffer("mean", torch.zeros((), dtype=torch.float64))
-        self.register_buffer("var", torch.ones((), dtype=torch.float64))
-        self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
+        self.g = torch.zeros(0)  # each env's running return, [num_envs] once the first batch is seen
+        self.stats = RunningMeanStd()
 
     def clear(self) -> None:
         """New episodes in every env: the running returns restart at 0."""
         self.g = torch.zeros(0)
+
+    def get_extra_state(self) -> dict:
+        return {"g": self.g.clone()}
+
+    def set_extra_state(self, state: dict) -> None:
+        self.g = state["g"].clone()
 
     @torch.no_grad()
     def forward(self, reward: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
@@ -110,10 +91,5 @@ class ReturnScaler(nn.Module):
             self.g = self.gamma * self.g + reward[:, t, 0]
             returns.append(self.g.clone())
             self.g = self.g * (~done[:, t, 0])
-        x = torch.stack(returns).to(torch.float64).reshape(-1)
-        n, total = x.numel(), self.count + x.numel()
-        delta = x.mean() - self.mean
-        self.var.copy_((self.var * self.count + x.var(unbiased=False) * n + delta ** 2 * self.count * n / total) / total)
-        self.mean += delta * n / total
-        self.count.copy_(total)
-        return reward / torch.sqrt(self.var + 1e-8).to(reward.dtype)
+        self.stats.update(torch.stack(returns))
+        return reward / torch.sqrt(self.stats.var + 1e-8).to(reward.dtype)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import torch
 
+from modules.returns import discounted_returns
 from modules.tabular import dp
-from modules.tabular.returns import discounted_returns
 from recipes.common.config import check_unit, main
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything

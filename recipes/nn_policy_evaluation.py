@@ -4,7 +4,7 @@
     python -m recipes.nn_policy_evaluation --env CartPole-v1    # a gymnasium env under its random policy
 
 Algorithm:
-    generate episodes with π; for every step t (every visit): G_t = R_{t+1} + γ G_{t+1}      (reward2go)
+    generate episodes with π; for every step t (every visit): G_t = R_{t+1} + γ G_{t+1}      (discounted_returns)
     D ← {(S_t, G_t)}                                                              (a replay buffer)
     repeat: sample a minibatch from D; θ ← θ − lr ∇_θ mean (G_t − V(S_t; θ))²      (Adam)
 
@@ -34,10 +34,10 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import ActionMask, TransformedEnv
 from torchrl.modules import MLP, ValueOperator
-from torchrl.objectives.value.functional import reward2go
 
 from envs.book_mdps import BOOK_MDPS
 from envs.gym_envs import check_env_id, make_gym_env, obs_dim
+from modules.returns import discounted_returns
 from modules.tabular import dp
 from recipes.common.config import RunConfig, check_int, check_positive, check_unit, main
 from envs.errors import ConfigError, TrainingError
@@ -98,7 +98,7 @@ def build(cfg: Config):
 
 
 @torch.no_grad()
-def mc_returns(env, cfg: Config) -> TensorDict:
+def first_episode_returns(env, cfg: Config) -> TensorDict:
     """(S_t, G_t) for every step of each env's first episode, [num_episodes, T], with a mask of those steps.
 
     Only the first episode counts: keeping every episode that happens to finish within the rollout would
@@ -106,9 +106,9 @@ def mc_returns(env, cfg: Config) -> TensorDict:
     """
     data = env.rollout(cfg.max_episode_steps, break_when_any_done=False)  # no policy: uniform random legal actions
     done = data["next", "done"].squeeze(-1)  # [N, T]; finished envs restart by themselves
-    G = reward2go(data["next", "reward"].float(), done.unsqueeze(-1), cfg.gamma)  # G_t = R_{t+1} + γ G_{t+1}
+    G = discounted_returns(data["next", "reward"].float().squeeze(-1), cfg.gamma, done=done)  # [N, T]
     first = (done.cumsum(-1) - done.long() == 0) & done.any(-1, keepdim=True)  # steps of a finished first episode
-    return TensorDict(observation=data["observation"], G=G.squeeze(-1), first=first, batch_size=data.shape)
+    return TensorDict(observation=data["observation"], G=G, first=first, batch_size=data.shape)
 
 
 def make_value_net(cfg: Config, featurise, in_features: int) -> TensorDictSequential:
@@ -124,7 +124,7 @@ def train(cfg: Config) -> dict:
     env, mdp, featurise, in_features = build(cfg)
     n = episodes_of(cfg)
     with Run("nn_policy_evaluation", cfg, env=cfg.env) as run, run.progress(cfg.num_updates, "updates") as bar:
-        pairs = mc_returns(env, cfg)
+        pairs = first_episode_returns(env, cfg)
         finished = int(pairs["first"].any(-1).sum())
         if mdp is None:  # hold out whole episodes: their returns test the fit
             n_test = max(1, round(cfg.holdout * n))

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import torch
 
+from modules.returns import discounted_returns
 from modules.tabular.policies import epsilon_soft, sample_action
-from modules.tabular.returns import discounted_returns
 
 
 def first_visit_mask(keys: torch.Tensor, mask: torch.Tensor, num_keys: int) -> torch.Tensor:

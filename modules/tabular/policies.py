@@ -1,4 +1,4 @@
-"""Greedy and ε-greedy action selection over legal actions, batched over B runs; the book's ε schedules.
+"""Greedy and ε-greedy action selection over legal actions, batched over B runs (ε schedules: modules/exploration.py).
 
 Ties between maximal actions are broken uniformly at random, as the book's ``argmax_over_legal_actions``.
 """
@@ -57,8 +57,3 @@ def sample_action(pi: torch.Tensor, s: torch.Tensor, generator: torch.Generator 
     # u·total < total = cdf[-1], so the search lands on an action of non-zero probability, whatever the round-off
     u = torch.rand(s.shape, generator=generator, dtype=cdf.dtype).unsqueeze(-1) * cdf[..., -1:]
     return torch.searchsorted(cdf, u, right=True).squeeze(-1)
-
-
-def linear_epsilon(progress: torch.Tensor, eps_start: float, eps_end: float) -> torch.Tensor:
-    """The book's linear decay: ε goes from ε_start to ε_end as progress (t / T) goes from 0 to 1."""
-    return eps_start + (eps_end - eps_start) * progress.clamp(0.0, 1.0)

@@ -10,7 +10,8 @@ from __future__ import annotations
 import torch
 
 from envs.finite_mdp import FiniteMDP
-from modules.tabular.policies import epsilon_greedy, greedy_random_ties, linear_epsilon, sample_action, v_from_q
+from modules.exploration import linear_epsilon
+from modules.tabular.policies import epsilon_greedy, greedy_random_ties, sample_action, v_from_q
 
 
 class Runs:

@@ -137,7 +137,8 @@ def td_control(cfg: TDControlConfig, recipe: str, algorithm, title: str) -> dict
         means = dict(zip(cfg.num_updates, mean_over_runs(Q, len(cfg.num_updates), cfg.num_runs)))
         run.print(f"{title}, V(s) = max_a Q(s, a), {mdp.name}, γ = {cfg.gamma}, α = {cfg.alpha}, "
                   f"ε {cfg.epsilon_start} → {cfg.epsilon_end}, mean of {cfg.num_runs} runs:")
-        return run.finish(**report_budgets(run, mdp, means, label="updates", reference=reference_values(mdp, cfg.gamma)))
+        reference = reference_values(mdp, cfg.gamma)
+        return run.finish(**report_budgets(run, mdp, means, label="updates", reference=reference))
 
 
 def dp_report(run: Run, mdp, V, gamma: float, **extra) -> dict:

@@ -268,7 +268,7 @@ def test_parse_env_kwargs_values(pair, value):
     assert got == {key: value} and type(got[key]) is type(value)
 
 
-def test_parse_env_kwargs_many_and_into_make_env():
+def test_parse_env_kwargs_many_and_into_make_finite_env():
     kw = parse_env_kwargs(("map_name=8x8", "is_slippery=false"))
     assert kw == {"map_name": "8x8", "is_slippery": False}
     mdp = make_finite_env("FrozenLake-v1", kw)

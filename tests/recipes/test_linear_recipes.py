@@ -79,23 +79,6 @@ def test_linear_mc_resume_continues_exactly(tmp_path):
     assert torch.equal(w[0], w[1])
 
 
-def test_linear_mc_episode_assembler_joins_batches_and_drops_cut_episodes():
-    from tensordict import TensorDict
-
-    def batch(done, traj):  # one env, 3 steps; the observation is the step number
-        t = torch.tensor(done).shape[0]
-        return TensorDict({"observation": torch.arange(t).float().view(1, t, 1).expand(1, t, 4),
-                           "action": torch.zeros(1, t, 2), "next": {"reward": torch.ones(1, t, 1),
-                                                                     "done": torch.tensor(done).view(1, t, 1)},
-                           "collector": {"traj_ids": torch.tensor(traj).view(1, t)}}, [1, t])
-
-    asm = linear_mc.EpisodeAssembler()
-    assert asm.finished(batch([False, False, False], [0, 0, 0])) == []
-    (ep,) = asm.finished(batch([False, True, False], [0, 0, 1]))  # episode 0 spans two batches: 5 steps
-    assert ep[0].shape == (5, 4) and ep[2].sum() == 5
-    assert asm.finished(batch([False, False, True], [2, 2, 2]))[0][0].shape == (3, 4)  # traj 1 was cut: dropped
-
-
 def test_linear_mc_service_dog_smoke(quiet):
     s = linear_mc.train(linear_mc.Config(env="service-dog", num_episodes=(10, 50), num_runs=3, **quiet))
     assert set(s["per_budget"]) == {"10", "50"} and set(s["values"]) >= set(V_STAR)

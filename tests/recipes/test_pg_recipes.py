@@ -213,9 +213,13 @@ def test_crash_then_resume_equals_the_uninterrupted_run(name, tmp_path):
         assert torch.equal(sa["loss"][k], sb["loss"][k]), k
     assert sa["trainer"]["train_returns"] == sb["trainer"]["train_returns"]
     if "obs_norm" in sa:  # running mean, var and count of the observations
-        assert sa["obs_norm"].keys() == sb["obs_norm"].keys() and "mean" in sa["obs_norm"]
+        assert sa["obs_norm"].keys() == sb["obs_norm"].keys() and "stats.mean" in sa["obs_norm"]
         for k in sa["obs_norm"]:
             assert torch.equal(sa["obs_norm"][k], sb["obs_norm"][k]), k
+    if "reward_norm" in sa:  # the statistics of the running returns, and each env's running return
+        for k in ("stats.mean", "stats.var", "stats.count"):
+            assert torch.equal(sa["reward_norm"][k], sb["reward_norm"][k]), k
+        assert torch.equal(sa["reward_norm"]["_extra_state"]["g"], sb["reward_norm"]["_extra_state"]["g"])
 
 
 def test_recompute_advantage_reestimates_before_every_epoch(quiet):

@@ -4,8 +4,8 @@ import pytest
 import torch
 
 from envs.book_mdps import service_dog, service_dog_mrp, student, student_mrp
+from modules.returns import discounted_returns
 from modules.tabular import dp
-from modules.tabular.returns import discounted_returns
 
 ROOMS = ["room1", "room2", "room3", "outside", "found_item"]
 

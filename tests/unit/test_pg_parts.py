@@ -9,8 +9,10 @@ import torch
 from tensordict import TensorDict
 
 from envs.gym_envs import find_transform, make_gym_env, sync_obs_norm
-from modules.pg_losses import EpisodeBatcher, PolicyGradientLoss, gamma_t, mc_returns
+from modules.episodes import EpisodeBatcher
+from modules.pg_losses import PolicyGradientLoss, gamma_t
 from modules.policies import make_actor_critic
+from modules.returns import discounted_returns
 from recipes import actor_critic, ppo, reinforce
 
 GAMMA, LAM = 0.9, 0.8
@@ -61,7 +63,7 @@ def test_gae_matches_a_plain_loop_with_terminated_and_truncated_steps(cartpole):
 def test_mc_returns_and_gamma_t_restart_at_episode_ends():
     r = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0]).reshape(5, 1)
     done = torch.tensor([False, False, True, False, True]).reshape(5, 1)
-    g = mc_returns(r, done, 0.5).reshape(-1)
+    g = discounted_returns(r, 0.5, done=done, time_dim=-2).reshape(-1)
     torch.testing.assert_close(g, torch.tensor([1 + 0.5 * 2 + 0.25 * 3, 2 + 0.5 * 3, 3.0, 4 + 0.5 * 5, 5.0]))
     torch.testing.assert_close(gamma_t(done, 0.5).reshape(-1), torch.tensor([1.0, 0.5, 0.25, 1.0, 0.5]))
 
@@ -169,13 +171,13 @@ def test_evaluation_uses_the_training_observation_statistics_frozen():
     sync_obs_norm(train_env, eval_env)
     live, frozen = find_transform(train_env, RunningObsNorm), find_transform(eval_env, RunningObsNorm)
     for k in ("mean", "var", "count"):
-        torch.testing.assert_close(getattr(frozen, k), getattr(live, k))
-    mean = frozen.mean.clone()
+        torch.testing.assert_close(getattr(frozen.stats, k), getattr(live.stats, k))
+    mean = frozen.stats.mean.clone()
     eval_env.rollout(50, break_when_any_done=False)  # evaluating does not move the statistics
-    torch.testing.assert_close(frozen.mean, mean)
+    torch.testing.assert_close(frozen.stats.mean, mean)
     train_env.rollout(50, break_when_any_done=False)  # training moves them; the eval env waits for the next sync
-    assert not torch.equal(live.mean, mean)
-    torch.testing.assert_close(frozen.mean, mean)
+    assert not torch.equal(live.stats.mean, mean)
+    torch.testing.assert_close(frozen.stats.mean, mean)
 
 
 def test_running_obs_norm_counts_each_observation_once():
@@ -200,11 +202,12 @@ def test_running_obs_norm_counts_each_observation_once():
     assert resets > 3  # episodes end at different times in the 3 envs
     seen = torch.cat(raw)
     assert seen.shape[0] == 3 + 300 + resets  # the first reset, every step, each env's own resets
-    assert float(norm.count) == pytest.approx(seen.shape[0] + 1e-4)
-    torch.testing.assert_close(norm.mean, seen.mean(0), rtol=1e-3, atol=1e-6)
-    torch.testing.assert_close(norm.var, seen.var(0, unbiased=False), rtol=1e-3, atol=1e-6)
+    stats = norm.stats
+    assert float(stats.count) == pytest.approx(seen.shape[0] + 1e-4)
+    torch.testing.assert_close(stats.mean, seen.mean(0), rtol=1e-3, atol=1e-6)
+    torch.testing.assert_close(stats.var, seen.var(0, unbiased=False), rtol=1e-3, atol=1e-6)
     z = norm.normalize(seen[:5].float())
-    torch.testing.assert_close(z, ((seen[:5] - norm.mean) / (norm.var + 1e-8).sqrt()).float().clamp(-10, 10))
+    torch.testing.assert_close(z, ((seen[:5] - stats.mean) / (stats.var + 1e-8).sqrt()).float().clamp(-10, 10))
 
 
 def test_continuous_actions_are_clipped_for_the_env_only():

@@ -4,8 +4,9 @@ import pytest
 import torch
 
 from envs.book_mdps import from_dynamics, service_dog
+from modules.exploration import linear_epsilon
 from modules.tabular import mc, td
-from modules.tabular.policies import epsilon_greedy, epsilon_soft, linear_epsilon, sample_action
+from modules.tabular.policies import epsilon_greedy, epsilon_soft, sample_action
 
 
 def g(seed=0):
