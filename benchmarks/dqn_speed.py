@@ -59,6 +59,7 @@ from torch import nn
 
 from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
                                true_next_obs)
+from modules.exploration import decay_epsilon
 from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
@@ -461,7 +462,7 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
         optim.step()
         target_sync.step()
 
-    res["epsilon_step_batch"] = time_per_call(lambda: dqn.decay_epsilon(explore, cfg.frames_per_batch), n(50), repeats)
+    res["epsilon_step_batch"] = time_per_call(lambda: decay_epsilon(explore, cfg.frames_per_batch), n(50), repeats)
 
     # ---- the same pieces with one thing swapped (what a change would save) ----
     unfused = torch.optim.Adam(loss_module.parameters(), lr=cfg.lr)  # PyTorch's default on CPU (for-loop Adam)

@@ -17,13 +17,7 @@ from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
 from envs.running_stats import RunningMeanStd
-from modules.episodes import EpisodeBatcher  # noqa: F401  (still imported from here by recipes/common/on_policy.py)
 from modules.returns import discounted_returns
-
-
-def mc_returns(reward: torch.Tensor, done: torch.Tensor, gamma: float) -> torch.Tensor:
-    """G_t of [T, 1] steps (still imported by recipes/reinforce*.py; to go once they call discounted_returns)."""
-    return discounted_returns(reward, gamma, done=done, time_dim=-2)
 
 
 def gamma_t(done: torch.Tensor, gamma: float) -> torch.Tensor:

@@ -31,6 +31,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.errors import ConfigError
 from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_gym_env, obs_dim, require_discrete
+from modules.exploration import decay_epsilon
 from modules.networks import mlp_q_net, nature_cnn
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit, main
@@ -180,13 +181,6 @@ def draw_minibatches(buffer, batch_size: int, k: int):
 def make_collector(cfg: Config, env, policy, on_restart=()):
     """The data source: a TorchRL Collector, frames_per_batch frames per batch."""
     return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
-
-
-def decay_epsilon(explore: EGreedyModule, frames: int) -> None:
-    """ε ← max(ε_end, ε − frames·(ε_start − ε_end)/decay): EGreedyModule.step(frames) does this in a Python loop
-    over the frames (~3 ms per batch)."""
-    slope = (explore.eps_init - explore.eps_end) / explore.annealing_num_steps
-    explore.eps.copy_(torch.maximum(explore.eps_end, explore.eps - frames * slope))
 
 
 def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:

@@ -48,7 +48,7 @@ CLASSIC = ("CartPole", "Acrobot", "MountainCar", "LunarLander")  # the book's di
 CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
                   entropy_coef=0.0, value_coef=0.25, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True,
                   lr_anneal=True, recompute_advantage=True, normalize_advantage=False, total_frames=1_000_000,
-                  eval_every=50_000, checkpoint_every=200_000)  # 64 envs × 3125 steps: 1000-step episodes end between checkpoints
+                  eval_every=50_000)
 
 
 @dataclass

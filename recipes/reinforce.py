@@ -12,7 +12,8 @@ Every batch updates θ once on all the episodes that ended in it (the book: one 
 
 from __future__ import annotations
 
-from modules.pg_losses import PolicyGradientLoss, gamma_t, mc_returns
+from modules.pg_losses import PolicyGradientLoss, gamma_t
+from modules.returns import discounted_returns
 from recipes.common.config import main
 from recipes.common.on_policy import MonteCarloPGConfig as Config
 from recipes.common.on_policy import train as train_on_policy
@@ -21,7 +22,7 @@ from recipes.common.on_policy import train as train_on_policy
 def estimate(cfg: Config, data, loss) -> None:
     """A_t = γ^t G_t over whole episodes (no critic)."""
     done = data["next", "done"]
-    g = mc_returns(data["next", "reward"], done, cfg.gamma)  # G_t
+    g = discounted_returns(data["next", "reward"], cfg.gamma, done=done, time_dim=-2)  # G_t
     data["advantage"] = g * gamma_t(done, cfg.gamma) if cfg.discount_weight else g
 
 

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 from torchrl.objectives import ReinforceLoss
 
-from modules.pg_losses import gamma_t, mc_returns
+from modules.pg_losses import gamma_t
+from modules.returns import discounted_returns
 from recipes.common.config import main
 from recipes.common.on_policy import MonteCarloPGConfig as Config
 from recipes.common.on_policy import train as train_on_policy
@@ -25,7 +26,7 @@ from recipes.common.on_policy import train as train_on_policy
 def estimate(cfg: Config, data, loss) -> None:
     """value_target = G_t; A_t = γ^t (G_t − V_w(s_t))."""
     done = data["next", "done"]
-    g = mc_returns(data["next", "reward"], done, cfg.gamma)
+    g = discounted_returns(data["next", "reward"], cfg.gamma, done=done, time_dim=-2)
     data["value_target"] = g
     delta = g - loss.critic_network(data.clone(False))["state_value"]
     data["advantage"] = delta * gamma_t(done, cfg.gamma) if cfg.discount_weight else delta

@@ -9,6 +9,7 @@ The evaluation env comes with the training observation statistics when the run n
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 from pathlib import Path
@@ -20,8 +21,9 @@ from recipes.common.checkpoint import CheckpointError, load_checkpoint
 from recipes.common.config import saved_options
 
 
-def load_policy(run_dir: str | Path, which: str = "last"):
-    """(policy, evaluation env, config) of a run; ``which``: "last", the network of the last checkpoint."""
+def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | None = None, render: bool = False):
+    """(policy, evaluation env, config) of a run; ``which``: "last", the network of the last checkpoint. The env
+    batches ``episodes`` envs (default: the run's --eval-episodes) and keeps rgb frames with ``render``."""
     run_dir = Path(run_dir)
     if which != "last":
         raise ConfigError("which", which, 'only "last" (checkpoint.pt) is kept')
@@ -34,6 +36,7 @@ def load_policy(run_dir: str | Path, which: str = "last"):
     except ModuleNotFoundError:
         raise ConfigError("run_dir", str(run_dir), f"was made by {recipe!r}, which is not a recipe here") from None
     cfg = mod.Config(**{**saved_options(mod.Config, str(run_dir)), "resume": None, "run_dir": str(run_dir)})
+    cfg = dataclasses.replace(cfg, eval_episodes=episodes or cfg.eval_episodes, save_video=render)
     try:
         state = load_checkpoint(run_dir / "checkpoint.pt", expect={"recipe": recipe, "env": cfg.env})
     except CheckpointError as e:

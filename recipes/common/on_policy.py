@@ -24,7 +24,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from envs.errors import ConfigError
 from envs.gym_envs import action_space, find_transform, is_atari, is_mujoco, make_gym_env, sync_obs_norm
 from envs.obs_norm import RunningObsNorm
-from modules.pg_losses import EpisodeBatcher, ReturnScaler
+from modules.episodes import EpisodeBatcher
+from modules.pg_losses import ReturnScaler
 from modules.policies import make_actor_critic
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit

@@ -161,3 +161,23 @@ def test_load_policy_refuses_what_is_not_a_run(tmp_path):
 
     with pytest.raises(ConfigError, match="config.json"):
         load_policy(tmp_path)
+
+
+def test_evaluate_cli_plays_a_finished_runs_policy_and_records_video(tmp_path, monkeypatch, capsys):
+    import sys
+
+    from recipes import evaluate as evaluate_cli
+
+    ppo.train(ppo.Config(env="InvertedPendulum-v5", total_frames=128, num_envs=2, rollout_len=64, eval_every=128,
+                         eval_episodes=1, run_dir=str(tmp_path / "r"), logger="none", quiet=True))
+    monkeypatch.setattr(sys, "argv", ["evaluate", str(tmp_path / "r"), "--episodes", "3", "--save-video"])
+    evaluate_cli.main()
+    out = capsys.readouterr().out
+    assert "ppo at" in out and "over 3 episodes" in out
+    assert (tmp_path / "r" / "videos" / "evaluate_seed12345.mp4").stat().st_size > 1000
+    first = evaluate_cli.evaluate_run(evaluate_cli.Config(run_dir=str(tmp_path / "r"), episodes=3))
+    assert first == evaluate_cli.evaluate_run(evaluate_cli.Config(run_dir=str(tmp_path / "r"), episodes=3))
+    monkeypatch.setattr(sys, "argv", ["evaluate", str(tmp_path / "nothing")])
+    with pytest.raises(SystemExit) as e:
+        evaluate_cli.main()
+    assert e.value.code == 2 and capsys.readouterr().err.startswith("error: --run-dir")  # names what is wrong

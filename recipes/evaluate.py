@@ -1,0 +1,75 @@
+"""Evaluate the trained policy of a finished (or interrupted) run directory, optionally recording a video.
+
+    python -m recipes.evaluate runs/ppo/2026-12-16_10-00-00                  # 10 deterministic episodes
+    python -m recipes.evaluate runs/dqn/<timestamp> --episodes 50 --seed 7
+    python -m recipes.evaluate runs/ppo/<timestamp> --save-video             # <run-dir>/videos/evaluate_seed<k>.mp4
+
+The policy is rebuilt from the run's config.json and checkpoint.pt (recipes/common/load_policy.py), and acts as
+the run's own evaluations do: greedily (DQN family) or with the most likely action / the Gaussian mean, on fresh
+environments seeded by --seed, with the training observation statistics where the run normalised observations.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import tyro
+
+from envs.errors import ConfigError
+
+
+@dataclass
+class Config:
+    run_dir: tyro.conf.Positional[str]
+    """a run directory written by a deep recipe (it holds config.json and checkpoint.pt)"""
+    episodes: int = 10
+    """episodes to play, one per environment, all at once"""
+    seed: int = 12345
+    """seed of the evaluation episodes (the same seed gives the same episodes)"""
+    save_video: bool = False
+    """record the first episode to <run-dir>/videos/evaluate_seed<seed>.mp4"""
+
+
+def evaluate_run(cfg: Config) -> dict:
+    """Mean, min and max return of ``cfg.episodes`` episodes of the run's policy; writes a video if asked."""
+    from recipes.common.collector_source import evaluate
+    from recipes.common.learning import write_video
+    from recipes.common.load_policy import load_policy
+
+    if cfg.episodes < 1:
+        raise ConfigError("episodes", cfg.episodes, "must be an integer >= 1")
+    if cfg.seed < 0:
+        raise ConfigError("seed", cfg.seed, "must be an integer >= 0")
+    policy, env, _ = load_policy(cfg.run_dir, episodes=cfg.episodes, render=cfg.save_video)
+    frames = [] if cfg.save_video else None
+    returns = evaluate(policy, env, cfg.episodes, seed=cfg.seed, video=frames)
+    out = {"run_dir": cfg.run_dir, "recipe": json.loads((Path(cfg.run_dir) / "config.json").read_text())["recipe"],
+           "episodes": cfg.episodes, "seed": cfg.seed, "mean_return": sum(returns) / len(returns),
+           "min_return": min(returns), "max_return": max(returns)}
+    if frames:
+        fps = 15 if "pixels" in env.observation_spec.keys() else 30
+        out["video"] = str(write_video(Path(cfg.run_dir) / "videos" / f"evaluate_seed{cfg.seed}.mp4", frames, fps))
+    return out
+
+
+def main() -> None:
+    from recipes.common.config import configure_process
+
+    configure_process()
+    cfg = tyro.cli(Config, description=__doc__)
+    try:
+        out = evaluate_run(cfg)
+    except ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+    print(f"{out['recipe']} at {out['run_dir']}: mean return {out['mean_return']:.1f} over {out['episodes']} "
+          f"episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, seed {out['seed']})")
+    if "video" in out:
+        print(f"wrote {out['video']}")
+
+
+if __name__ == "__main__":
+    main()
