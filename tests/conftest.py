@@ -1,7 +1,6 @@
 """Shared test setup: one torch thread (more are slower here), wandb offline, outputs under tmp_path."""
 
 import importlib
-import os
 import sys
 from pathlib import Path
 
@@ -9,9 +8,7 @@ import pytest
 
 from recipes.common.config import configure_process
 
-configure_process()  # what the CLI entry does: one torch thread, headless MuJoCo rendering, quiet TorchRL logs
-os.environ.setdefault("WANDB_MODE", "offline")
-os.environ.setdefault("WANDB_SILENT", "true")
+configure_process()  # what the CLI entry does: one torch thread, headless MuJoCo, quiet TorchRL logs, wandb offline
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = sys.executable

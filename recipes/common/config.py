@@ -130,6 +130,8 @@ def configure_process() -> None:
     if not os.environ.get("DISPLAY"):
         os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # TorchRL logs spec checks at INFO on every env build
+    os.environ["WANDB_MODE"] = "offline"  # wandb never contacts the network (runs also pass mode="offline")
+    os.environ.setdefault("WANDB_SILENT", "true")
 
 
 def given_options(argv: list[str], config_cls) -> frozenset[str]:

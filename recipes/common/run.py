@@ -61,9 +61,7 @@ class WandbLogger:
         for var, sub in (("WANDB_DIR", ""), ("WANDB_CACHE_DIR", "wandb/cache"), ("WANDB_CONFIG_DIR", "wandb/config"),
                          ("WANDB_DATA_DIR", "wandb/data")):
             os.environ.setdefault(var, str((run_dir / sub).resolve()))
-        os.environ["WANDB_MODE"] = "offline"
-        os.environ.setdefault("WANDB_SILENT", "true")
-        import wandb
+        import wandb  # offline: mode="offline" below (and WANDB_MODE=offline from configure_process in the CLI)
 
         self._run = wandb.init(mode="offline", dir=str(run_dir), project="art-of-rl-recipes", job_type=recipe,
                                name=f"{recipe}-{run_dir.name}", config=config, reinit="create_new")
