@@ -196,7 +196,7 @@ def forget_last_step(env) -> None:
 # --- saving the envs' state mid-episode (exact resume without cutting episodes) --------------------------
 # Families whose whole state is plain attributes (numbers, arrays, numpy RNGs) of the env and its wrappers, plus
 # MuJoCo's qpos/qvel and the emulator state of ALE. Other envs (e.g. Box2D worlds) are restarted at a resume.
-_SAVABLE = ("gymnasium.envs.classic_control", "gymnasium.envs.mujoco", "ale_py")
+_SAVABLE = ("gymnasium.envs.classic_control", "gymnasium.envs.toy_text", "gymnasium.envs.mujoco", "ale_py")
 _PLAIN = (int, float, bool, type(None), np.ndarray, np.generic, np.random.Generator)
 _MJ_FIELDS = ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")
 

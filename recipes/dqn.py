@@ -178,6 +178,20 @@ def draw_minibatches(buffer, batch_size: int, k: int):
     return buffer.sample(batch_size * k).split(batch_size)
 
 
+def make_eval_policy(cfg: Config, actor, eval_env):
+    """How evaluations act: greedily, or ε-greedily with --eval-epsilon (the book evaluates with 0.01 or 0.05)."""
+    if not cfg.eval_epsilon:
+        return actor
+    # EGreedyModule acts only under ExplorationType.RANDOM; evaluate() runs DETERMINISTIC
+    eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon)
+
+    def eval_policy(td):
+        with set_exploration_type(ExplorationType.RANDOM):
+            return eval_explore(actor(td))
+
+    return eval_policy
+
+
 def make_collector(cfg: Config, env, policy, on_restart=()):
     """The data source: a TorchRL Collector, frames_per_batch frames per batch."""
     return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
@@ -204,14 +218,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy
-    eval_policy = actor
-    if cfg.eval_epsilon:  # EGreedyModule acts only under ExplorationType.RANDOM; evaluate() runs DETERMINISTIC
-        eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon)
-
-        def eval_policy(td):
-            with set_exploration_type(ExplorationType.RANDOM):
-                return eval_explore(actor(td))
-
+    eval_policy = make_eval_policy(cfg, actor, eval_env)
     loss_module = make_loss(cfg, actor)
     loss_module.make_value_estimator(gamma=cfg.gamma)
     if atari:  # losing a life ends the episode for learning only; the score counts whole games

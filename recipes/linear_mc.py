@@ -20,7 +20,7 @@ Features x(s, a):
         (linear in a tabular code, so it is tabular every-visit MC with a constant step size). The runs are
         batched; budgets are prefixes of one run of max(num_episodes) episodes (the same distribution as
         separate runs, since ε decays per step and not per budget). Finite MDPs take the book's dog settings
-        γ 0.9, α 0.01, ε 1 → 0.05 over 5000 steps for every option left at its default.
+        γ 0.9, α 0.01, ε 1 → 0.05 over 5000 steps for every option not given.
 
 The update is sequential over t, as in the book: with tile coding, consecutive states share most tiles, and
 summing an episode's 500 updates computed from one w would move a shared weight up to 500·α·δ at once.
@@ -73,8 +73,8 @@ class Config(LearningConfig):
     """CartPole-v1 (tile coding; or another gymnasium env with a bounded observation), or a finite MDP with
     one-hot features: service-dog, student, casino, max-bias"""
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: settings that learn CartPole in minutes; book: the book's CartPole settings for every option left at
-    its default (finite MDPs always use the book's dog settings)"""
+    """cpu: settings that learn CartPole in minutes; book: the book's CartPole settings for every option not
+    given (finite MDPs always use the book's dog settings)"""
     gamma: float = 0.99
     """discount factor γ (finite MDPs: 0.9)"""
     lr: float = 0.0025

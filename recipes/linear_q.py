@@ -47,8 +47,8 @@ class Config(dqn.Config):
     env: str = "CartPole-v1"
     """gymnasium id with discrete actions: CartPole-v1 (the book's ranges) or a bounded one, e.g. MountainCar-v0"""
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: settings that learn CartPole in about 30 s; book: the book's settings for every option left at its
-    default"""
+    """cpu: settings that learn CartPole in about 30 s; book: the book's settings for every option not
+    given"""
     replay: bool = False
     """experience replay D (off: learn online from each batch of transitions, as the book's linear Q-learning)"""
     target_network: bool = False

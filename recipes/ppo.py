@@ -43,7 +43,7 @@ BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="ta
                        eval_sample=True)
 # CPU settings for MuJoCo: 64 envs × 32 steps = 2048 frames per batch, 10 epochs of 64-frame minibatches with A_t
 # re-estimated before each, rewards scaled by the return's std, lr annealed, no advantage standardisation
-# (HalfCheetah-v5 1M: 4,600+ on 2 seeds, README); 64 envs also amortise TorchRL's per-step cost
+# (HalfCheetah-v5 1M: 6,000-7,800 on seeds 0-1, README); 64 envs also amortise TorchRL's per-step cost
 CLASSIC = ("CartPole", "Acrobot", "MountainCar", "LunarLander")  # the book's discrete tasks; others: continuous
 CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
                   entropy_coef=0.0, value_coef=0.25, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True,
@@ -56,7 +56,7 @@ class Config(PGConfig):
     preset: Literal["cpu", "book"] = "cpu"
     """cpu: CPU settings (on MuJoCo tasks: 64 envs × 32 steps, 10 epochs of 64-frame minibatches, A_t recomputed per
     epoch, lr 3e-4 annealed, ε 0.2, rewards scaled by the return's std, 1M steps); book: the book's settings for
-    the env (classic, Atari or continuous); each for every option left at its default"""
+    the env (classic, Atari or continuous); each for every option not given"""
     clip_epsilon: float = 0.2
     """ε of the clipped objective at the start"""
     clip_epsilon_end: float = 0.05

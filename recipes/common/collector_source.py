@@ -82,6 +82,8 @@ class CollectorSource:
             return
         set_env_state(self.env, state["envs"])
         self.collector._carrier = state["carrier"].clone()
+        if "traj_pool" in state["collector"]:  # load_state_dict drew ids for a fresh carrier: take them back
+            self.collector._traj_pool.load_state_dict(state["collector"]["traj_pool"])
         forget_last_step(self.env)
 
     def close(self) -> None:

@@ -14,7 +14,7 @@ from envs.errors import ConfigError, TrainingError
 C = TypeVar("C")
 
 # Options that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return")
+RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return", "checkpoint_every")
 
 
 @dataclass
@@ -43,7 +43,8 @@ class RunConfig:
         self = super().__new__(cls)
         if args:  # positional arguments are fields in declaration order
             kwargs = {**dict(zip((f.name for f in dataclasses.fields(cls)), args)), **kwargs}
-        object.__setattr__(self, "_passed", frozenset(kwargs))
+        if kwargs:  # (unpickling and copying call __new__ without arguments, and no __post_init__)
+            object.__setattr__(self, "_passed", frozenset(kwargs))
         return self
 
     def __post_init__(self) -> None:

@@ -171,7 +171,8 @@ class Trainer:
         state = self._saved
         t = state["trainer"]
         self.frames, self.updates, self.wall_before = t["frames"], t["updates"], t["wall"]
-        for name, obj in self.tracked.items():
+        # the source last: restarting envs that could not be saved runs hooks that clear what came before
+        for name, obj in sorted(self.tracked.items(), key=lambda item: item[0] == "source"):
             if name in state:
                 obj.load_state_dict(state[name])
         self.eval_history = [tuple(x) for x in t["eval_history"]]
@@ -184,6 +185,7 @@ class Trainer:
     # --- the loop ------------------------------------------------------------------------------
     def batches(self, source):
         """Yields the source's batches until ``total_frames``; between batches evaluates, logs, checkpoints."""
+        self._source = source  # closed by finish(), after the final checkpoint (which holds its state)
         if self.cfg.resume:
             self._restore()
         if self.frames >= self.cfg.total_frames or self.solved:
@@ -209,7 +211,6 @@ class Trainer:
                 if self.frames >= self._next_ckpt:
                     self.save()
                     self._next_ckpt = _next_multiple(self.cfg.checkpoint_every, self.frames)
-        self._source = source  # closed by finish(), after the final checkpoint (which holds its state)
 
     @property
     def solved(self) -> bool:

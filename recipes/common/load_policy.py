@@ -22,7 +22,8 @@ from recipes.common.config import saved_options
 
 
 def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | None = None, render: bool = False):
-    """(policy, evaluation env, config) of a run; ``which``: "last", the network of the last checkpoint. The env
+    """(policy, evaluation env, config) of a run; ``which``: "last", the network of the last checkpoint. The
+    policy acts as the run's evaluations did (greedy, or ε-greedy / sampling where the run said so). The env
     batches ``episodes`` envs (default: the run's --eval-episodes) and keeps rgb frames with ``render``."""
     run_dir = Path(run_dir)
     if which != "last":
@@ -42,7 +43,8 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
     except CheckpointError as e:
         raise ConfigError("run_dir", str(run_dir), str(e)) from None
     if "policy" not in state:
-        raise ConfigError("run_dir", str(run_dir), f"its checkpoint holds no policy ({recipe} is not a deep recipe)")
+        raise ConfigError("run_dir", str(run_dir), f"its checkpoint holds no policy (load_policy rebuilds the dqn family, linear_q and "
+                          "the policy-gradient recipes)")
 
     from recipes import dqn
     from recipes.common import on_policy
@@ -62,4 +64,7 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
         if norm is not None and state.get("obs_norm") is not None:
             norm.load_state_dict(state["obs_norm"])
     policy.load_state_dict(state["policy"])
-    return policy.eval(), env, cfg
+    policy.eval()
+    if isinstance(cfg, dqn.Config):  # act as the run's evaluations did (--eval-epsilon, --eval-sample)
+        return dqn.make_eval_policy(cfg, policy, env), env, cfg
+    return on_policy.make_eval_policy(cfg, policy), env, cfg

@@ -176,6 +176,18 @@ def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Opt
     return torch.optim.Adam(groups, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
 
 
+def make_eval_policy(cfg: PGConfig, actor):
+    """How evaluations act: the most likely action / the Gaussian mean, or a ~ π(·|s) with --eval-sample."""
+    if not cfg.eval_sample:
+        return actor
+
+    def eval_policy(td):
+        with set_exploration_type(ExplorationType.RANDOM):
+            return actor(td)
+
+    return eval_policy
+
+
 def make_collector(cfg: PGConfig, env, policy, on_restart=()):
     """The data source: a TorchRL Collector, num_envs × T frames per batch."""
     return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
@@ -244,12 +256,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     if atari and hasattr(loss_module, "set_keys"):  # TorchRL losses: a lost life ends the episode for learning
         loss_module.set_keys(done="end_of_life", terminated="life_lost")  # (only); the score counts whole games
     optim = make_optimizer(cfg, loss_module, actor, value)
-    eval_policy = actor
-    if cfg.eval_sample:
-        def eval_policy(td):
-            with set_exploration_type(ExplorationType.RANDOM):
-                return actor(td)
-
+    eval_policy = make_eval_policy(cfg, actor)
     batcher = EpisodeBatcher() if episodes else None
     scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
     base_lrs = [group["lr"] for group in optim.param_groups]
