@@ -1,4 +1,4 @@
-"""Evaluate the trained policy of a finished (or interrupted) run directory, optionally recording a video.
+"""Evaluation of a finished run: the trained policy of a deep recipe's run directory, optionally on video.
 
     python -m recipes.evaluate runs/ppo/2026-12-16_10-00-00                  # 10 deterministic episodes
     python -m recipes.evaluate runs/dqn/<timestamp> --episodes 50 --seed 7
