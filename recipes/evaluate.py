@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import sys
 from dataclasses import dataclass
+from typing import Literal
 from pathlib import Path
 
 import tyro
@@ -31,6 +32,8 @@ class Config:
     """seed of the evaluation episodes (the same seed gives the same episodes)"""
     save_video: bool = False
     """record the first episode to <run-dir>/videos/evaluate_seed<seed>.mp4"""
+    which: Literal["last", "best"] = "last"
+    """last: the network of checkpoint.pt (the end of the run); best: that of best.pt (its best evaluation)"""
 
 
 def evaluate_run(cfg: Config) -> dict:
@@ -43,15 +46,16 @@ def evaluate_run(cfg: Config) -> dict:
         raise ConfigError("episodes", cfg.episodes, "must be an integer >= 1")
     if cfg.seed < 0:
         raise ConfigError("seed", cfg.seed, "must be an integer >= 0")
-    policy, env, _ = load_policy(cfg.run_dir, episodes=cfg.episodes, render=cfg.save_video)
+    policy, env, _ = load_policy(cfg.run_dir, cfg.which, episodes=cfg.episodes, render=cfg.save_video)
     frames = [] if cfg.save_video else None
     returns = evaluate(policy, env, cfg.episodes, seed=cfg.seed, video=frames)
     out = {"run_dir": cfg.run_dir, "recipe": json.loads((Path(cfg.run_dir) / "config.json").read_text())["recipe"],
-           "episodes": cfg.episodes, "seed": cfg.seed, "mean_return": sum(returns) / len(returns),
+           "which": cfg.which, "episodes": cfg.episodes, "seed": cfg.seed, "mean_return": sum(returns) / len(returns),
            "min_return": min(returns), "max_return": max(returns)}
     if frames:
         fps = 15 if "pixels" in env.observation_spec.keys() else 30
-        out["video"] = str(write_video(Path(cfg.run_dir) / "videos" / f"evaluate_seed{cfg.seed}.mp4", frames, fps))
+        name = f"evaluate_seed{cfg.seed}.mp4" if cfg.which == "last" else f"evaluate_best_seed{cfg.seed}.mp4"
+        out["video"] = str(write_video(Path(cfg.run_dir) / "videos" / name, frames, fps))
     return out
 
 
@@ -65,7 +69,7 @@ def main() -> None:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    print(f"{out['recipe']} at {out['run_dir']}: mean return {out['mean_return']:.1f} over {out['episodes']} "
+    print(f"{out['recipe']} ({out['which']} network) at {out['run_dir']}: mean return {out['mean_return']:.1f} over {out['episodes']} "
           f"episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, seed {out['seed']})")
     if "video" in out:
         print(f"wrote {out['video']}")

@@ -153,6 +153,14 @@ class Trainer:
                             "train_returns": self.train_returns, "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
+    def save_best(self, k: int, value: float) -> Path:
+        """best.pt: the networks (and observation statistics) of the best evaluation so far, atomically, with the
+        evaluation they scored; load_policy(run_dir, which="best") rebuilds that policy."""
+        state = {name: obj.state_dict() for name, obj in self.tracked.items()
+                 if name not in ("buffer", "source", "optim")}
+        state["best"] = {"frames": self.frames, "eval_index": k, self.metric: value}
+        return save_checkpoint(self.dir / "best.pt", state, self._meta())
+
     def _load_for_resume(self, path: Path) -> dict:
         """The checkpoint's state, or a ConfigError when it is corrupt or from another recipe, env or options."""
         meta = self._meta()
@@ -223,9 +231,13 @@ class Trainer:
             self.run.log({"train/episode_return": sum(returns) / len(returns)}, step=self.frames)
 
     def _evaluate(self) -> None:
-        metrics = dict(self.evaluate(len(self.eval_history)))
+        k = len(self.eval_history)
+        metrics = dict(self.evaluate(k))
         video = metrics.pop("video", None)
-        self.eval_history.append((self.frames, float(metrics[self.metric])))
+        value = float(metrics[self.metric])
+        if value > max((v for _, v in self.eval_history), default=-math.inf):
+            self.save_best(k, value)
+        self.eval_history.append((self.frames, value))
         if video:
             path = write_video(self.dir / "videos" / f"eval_{self.frames:09d}.mp4", video, self.video_fps)
             if hasattr(self.run.logger, "log_video"):
@@ -269,7 +281,9 @@ class Trainer:
             r for _, r in self.train_returns[-self.cfg.num_envs:]]
         summary = self.run.finish(
             frames=self.frames, updates=self.updates, sps=round(self.sps, 1),
-            **{f"final_eval_{m}": evals[-1] if evals else None, f"best_eval_{m}": max(evals) if evals else None},
+            **{f"final_eval_{m}": evals[-1] if evals else None, f"best_eval_{m}": max(evals) if evals else None,
+               f"mean_last3_eval_{m}": sum(evals[-3:]) / len(evals[-3:]) if evals else None},
+            best_eval_frames=max(self.eval_history, key=lambda fv: fv[1])[0] if evals else None,
             final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
             **results)
@@ -291,6 +305,9 @@ class Trainer:
             ax.plot(x[w - 1:], smooth, color="C0", alpha=0.5, label=f"training episodes (mean of {w})")
         x, y = zip(*self.eval_history)
         ax.plot(x, y, color="C1", marker="o", markersize=3, label=f"evaluation (mean of {self.cfg.eval_episodes})")
+        best = max(self.eval_history, key=lambda fv: fv[1])
+        ax.plot(*best, color="C3", marker="*", markersize=14, linestyle="none",
+                label=f"best: {best[1]:.1f} at {best[0]} frames (best.pt)")
         ax.set_xlabel("frames")
         ax.set_ylabel("episode return" if self.metric == "return" else self.metric)
         ax.set_title(f"{self.recipe} on {self.cfg.env}, seed {self.cfg.seed}")

@@ -22,12 +22,14 @@ from recipes.common.config import saved_options
 
 
 def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | None = None, render: bool = False):
-    """(policy, evaluation env, config) of a run; ``which``: "last", the network of the last checkpoint. The
+    """(policy, evaluation env, config) of a run; ``which``: "last" (checkpoint.pt, the network at the end or at
+    the last checkpoint) or "best" (best.pt, the network of the best evaluation). The
     policy acts as the run's evaluations did (greedy, or ε-greedy / sampling where the run said so). The env
     batches ``episodes`` envs (default: the run's --eval-episodes) and keeps rgb frames with ``render``."""
     run_dir = Path(run_dir)
-    if which != "last":
-        raise ConfigError("which", which, 'only "last" (checkpoint.pt) is kept')
+    files = {"last": "checkpoint.pt", "best": "best.pt"}
+    if which not in files:
+        raise ConfigError("which", which, 'one of "last" (checkpoint.pt) or "best" (best.pt)')
     try:
         recipe = json.loads((run_dir / "config.json").read_text())["recipe"]
     except (OSError, ValueError, KeyError):
@@ -39,7 +41,7 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
     cfg = mod.Config(**{**saved_options(mod.Config, str(run_dir)), "resume": None, "run_dir": str(run_dir)})
     cfg = dataclasses.replace(cfg, eval_episodes=episodes or cfg.eval_episodes, save_video=render)
     try:
-        state = load_checkpoint(run_dir / "checkpoint.pt", expect={"recipe": recipe, "env": cfg.env})
+        state = load_checkpoint(run_dir / files[which], expect={"recipe": recipe, "env": cfg.env})
     except CheckpointError as e:
         raise ConfigError("run_dir", str(run_dir), str(e)) from None
     if "policy" not in state:

@@ -174,7 +174,7 @@ def test_evaluate_cli_plays_a_finished_runs_policy_and_records_video(tmp_path, m
     monkeypatch.setattr(sys, "argv", ["evaluate", str(tmp_path / "r"), "--episodes", "3", "--save-video"])
     evaluate_cli.main()
     out = capsys.readouterr().out
-    assert "ppo at" in out and "over 3 episodes" in out
+    assert "ppo (last network) at" in out and "over 3 episodes" in out
     assert (tmp_path / "r" / "videos" / "evaluate_seed12345.mp4").stat().st_size > 1000
     first = evaluate_cli.evaluate_run(evaluate_cli.Config(run_dir=str(tmp_path / "r"), episodes=3))
     assert first == evaluate_cli.evaluate_run(evaluate_cli.Config(run_dir=str(tmp_path / "r"), episodes=3))
@@ -182,3 +182,41 @@ def test_evaluate_cli_plays_a_finished_runs_policy_and_records_video(tmp_path, m
     with pytest.raises(SystemExit) as e:
         evaluate_cli.main()
     assert e.value.code == 2 and capsys.readouterr().err.startswith("error: --run-dir")  # names what is wrong
+
+
+# --- the best network --------------------------------------------------------------------------------------
+class Scores:
+    """An evaluator returning given win rates in turn."""
+
+    def __init__(self, values):
+        self.values = values
+
+    def __call__(self, k):
+        return {"win_rate": self.values[k]}
+
+
+def test_best_pt_holds_the_best_evaluation_and_the_summary_the_last_three(tmp_path):
+    s = run(cfg(tmp_path), CountingSource(), Scores([0.5, 0.9, 0.7, 0.6]))
+    best = torch.load(tmp_path / "r" / "best.pt", weights_only=False)["state"]
+    assert best["best"] == {"frames": 60, "eval_index": 1, "win_rate": 0.9}
+    assert "source" not in best
+    assert s["best_eval_win_rate"] == 0.9 and s["best_eval_frames"] == 60 and s["final_eval_win_rate"] == 0.6
+    assert s["mean_last3_eval_win_rate"] == pytest.approx((0.9 + 0.7 + 0.6) / 3)
+
+
+def test_load_policy_best_rebuilds_the_best_evaluated_network(tmp_path):
+    from recipes.common.collector_source import evaluate
+    from recipes.common.load_policy import load_policy
+
+    summary = dqn.train(dqn.Config(total_frames=1024, frames_per_batch=64, num_envs=4, learning_starts=64,
+                                   hidden=(16,), eval_every=128, eval_episodes=2, run_dir=str(tmp_path / "r"),
+                                   logger="none", quiet=True))
+    history = [v for _, v in summary["eval_history"]]
+    k = history.index(max(history))
+    policy, env, cfg = load_policy(tmp_path / "r", which="best")
+    returns = evaluate(policy, env, 2, seed=cfg.seed * 1_000_003 + 7_919 * (k + 1))
+    assert sum(returns) / 2 == pytest.approx(summary["best_eval_return"])
+    from envs.errors import ConfigError
+
+    with pytest.raises(ConfigError, match='"best"'):
+        load_policy(tmp_path / "r", which="first")
