@@ -178,6 +178,12 @@ def draw_minibatches(buffer, batch_size: int, k: int):
     return buffer.sample(batch_size * k).split(batch_size)
 
 
+def make_actor(cfg: Config, env, num_actions: int, make_network=make_network) -> QValueActor:
+    """a = argmax_a Q(s, a; θ), Q(s, ·; θ) from ``make_network`` on the observation (Atari: the frame stack)."""
+    in_key = "pixels" if is_atari(cfg.env) else "observation"
+    return QValueActor(make_network(cfg, env, num_actions), in_keys=[in_key], spec=env.action_spec)
+
+
 def make_eval_policy(cfg: Config, actor, eval_env):
     """How evaluations act: greedily, or ε-greedily with --eval-epsilon (the book evaluates with 0.01 or 0.05)."""
     if not cfg.eval_epsilon:
@@ -213,8 +219,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     env, eval_env = make_env(cfg), make_env(cfg, train=False)
 
     in_key = "pixels" if atari else "observation"
-    q_net = make_network(cfg, env, num_actions)  # Q(s, ·; θ)
-    actor = QValueActor(q_net, in_keys=[in_key], spec=env.action_spec)  # a = argmax_a Q(s, a; θ)
+    actor = make_actor(cfg, env, num_actions, make_network)  # a = argmax_a Q(s, a; θ)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy

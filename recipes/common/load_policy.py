@@ -52,13 +52,9 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
     from recipes.common import on_policy
 
     if isinstance(cfg, dqn.Config):
-        from torchrl.modules import QValueActor
-
         env = dqn.make_env(cfg, train=False)
-        make_network = getattr(mod, "make_network", dqn.make_network)
-        in_key = "pixels" if "pixels" in env.observation_spec.keys() else "observation"
-        policy = QValueActor(make_network(cfg, env, require_discrete(cfg.env, recipe)), in_keys=[in_key],
-                             spec=env.action_spec)
+        make_network = getattr(mod, "make_network", dqn.make_network)  # a variant's own Q-network, if it has one
+        policy = dqn.make_actor(cfg, env, require_discrete(cfg.env, recipe), make_network)
     else:
         env = on_policy.make_env(cfg, train=False)
         policy, _ = getattr(mod, "make_networks", on_policy.make_networks)(cfg, env)
