@@ -23,7 +23,7 @@ from recipes.common.config import main
 # Book ch 10: Humanoid 8M / Ant 4M steps; one full-batch update per 2048 steps; evaluation samples from π
 BOOK = dict(num_envs=1, hidden=(64, 64), activation="tanh", lr=2e-4, value_lr=3e-4, gae_lambda=0.95,
             entropy_coef=0.1, rollout_len=2048, max_grad_norm=None, total_frames=4_000_000, eval_every=100_000,
-            eval_sample=True)
+            eval_sample=True, lr_anneal=False)
 
 
 @dataclass

@@ -26,7 +26,7 @@ class Config(dqn.Config):
 
 
 def make_loss(cfg: dqn.Config, actor) -> DQNLoss:
-    return DQNLoss(actor, loss_function="l2", delay_value=True, double_dqn=True)  # the one change
+    return DQNLoss(actor, loss_function=dqn.LOSS_FUNCTION[cfg.loss], delay_value=True, double_dqn=True)  # the one change
 
 
 def train(cfg: Config, **components) -> dict:

@@ -35,7 +35,7 @@ from modules.exploration import decay_epsilon
 from modules.networks import mlp_q_net, nature_cnn
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit, main
-from recipes.common.learning import Attributes, LearningConfig, Trainer, gradient_step
+from recipes.common.learning import Attributes, LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
 
@@ -43,12 +43,12 @@ from recipes.common.seeding import seed_everything
 BOOK_CLASSIC = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=100_000, learning_starts=10_000, hidden=(64, 64),
                     update_every=2, frames_per_batch=2, target_update_every=200, epsilon_end=0.01,
                     epsilon_decay_frames=100_000, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000,
-                    eval_epsilon=0.01)  # the naive variants (--no-replay or --no-target-network) evaluate with 0.05
+                    eval_epsilon=0.01, loss="l2", lr_anneal=False)  # the naive variants (--no-replay or --no-target-network) evaluate with 0.05
 BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, learning_starts=50_000,
                   update_every=4, frames_per_batch=4, target_update_every=2_500, epsilon_end=0.1,
                   epsilon_decay_frames=1_000_000, max_grad_norm=None, total_frames=50_000_000 // ATARI_FRAME_SKIP,
                   eval_every=250_000, checkpoint_every=250_000, checkpoint_buffer=False, buffer_storage="memmap",
-                  eval_epsilon=0.01)
+                  eval_epsilon=0.01, loss="l2", lr_anneal=False)
 
 
 
@@ -67,6 +67,12 @@ class Config(LearningConfig):
     """discount factor γ"""
     lr: float = 2.3e-3
     """Adam learning rate"""
+    lr_anneal: bool = True
+    """decay the learning rate linearly to 0 over total_frames, so the final network is a settled one (the book:
+    constant)"""
+    loss: Literal["l2", "huber"] = "l2"
+    """the TD loss on δ = y − Q(s, a; θ): l2 (δ², the book's) or huber (δ² near 0, |δ| beyond 1: one large δ
+    cannot throw θ far)"""
     batch_size: int = 64
     """minibatch size sampled from D"""
     buffer_size: int = 100_000
@@ -136,6 +142,9 @@ KEEP = ("action", ("next", "reward"), ("next", "done"), ("next", "terminated"), 
         ("next", "life_lost"))
 
 
+LOSS_FUNCTION = {"l2": "l2", "huber": "smooth_l1"}  # --loss → DQNLoss's loss_function
+
+
 # --- components: each is a one-line swap for a variant ------------------------------------------
 def make_network(cfg: Config, env, num_actions: int) -> torch.nn.Module:
     """Q(s, ·; θ): Nature CNN on Atari frames, MLP otherwise."""
@@ -143,8 +152,8 @@ def make_network(cfg: Config, env, num_actions: int) -> torch.nn.Module:
 
 
 def make_loss(cfg: Config, actor: QValueActor) -> DQNLoss:
-    """(y − Q(s, a; θ))² with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻)."""
-    return DQNLoss(actor, loss_function="l2", delay_value=cfg.target_network)
+    """L(y − Q(s, a; θ)) with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻); L = δ² or Huber (--loss)."""
+    return DQNLoss(actor, loss_function=LOSS_FUNCTION[cfg.loss], delay_value=cfg.target_network)
 
 
 def make_env(cfg: Config, *, train: bool = True):
@@ -232,6 +241,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     target_sync = HardUpdate(loss_module, value_network_update_interval=cfg.target_update_every - 1) \
         if cfg.target_network else None
     optim = make_optimizer(cfg, loss_module.parameters())
+    base_lrs = [group["lr"] for group in optim.param_groups]
     evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video)
 
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
@@ -248,6 +258,8 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
             if not ready:
                 continue
             decay_epsilon(explore, data.numel())  # ε decays once learning has started
+            if cfg.lr_anneal:
+                anneal_lr(optim, base_lrs, tr.frames, cfg.total_frames)
             batches = draw_minibatches(buffer, cfg.batch_size, updates_per_batch) if buffer is not None else [
                 data.reshape(-1)]  # no replay: learn from the latest transitions
             for sample in batches:

@@ -55,7 +55,7 @@ from modules.tile_coding import tile_coded_q
 from recipes.common.config import check_int, check_positive, check_unit, main
 from envs.errors import ConfigError
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
-from recipes.common.learning import LearningConfig, Trainer
+from recipes.common.learning import LearningConfig, Trainer, linear_decay
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
 from recipes.common.tabular import reference_values, report_budgets
@@ -64,7 +64,7 @@ from recipes.common.tabular import reference_values, report_budgets
 # linear_mc_service_dog_mdp.py and linear_mc_cartpole.py (50 iterations × 2e4 steps, one env).
 FINITE = dict(gamma=0.9, lr=0.01, epsilon_decay_frames=5_000)
 BOOK_CARTPOLE = dict(num_envs=1, frames_per_batch=1, lr=0.0025, epsilon_decay_frames=100_000, total_frames=1_000_000,
-                     eval_every=20_000, checkpoint_every=100_000)
+                     eval_every=20_000, checkpoint_every=100_000, lr_anneal=False)
 
 
 @dataclass
@@ -79,6 +79,8 @@ class Config(LearningConfig):
     """discount factor γ (finite MDPs: 0.9)"""
     lr: float = 0.0025
     """α: step size of w ← w + α (G_t − Q(S_t, A_t)) x(S_t, A_t) (finite MDPs: 0.01)"""
+    lr_anneal: bool = True
+    """CartPole: decay α linearly to 0 over total_frames, so the final w is a settled one (the book: constant)"""
     epsilon_start: float = 1.0
     """ε of the behaviour policy at the start"""
     epsilon_end: float = 0.05
@@ -141,7 +143,7 @@ def train_gym(cfg: Config) -> dict:
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy in Q
-    w, alpha = q_net.w.data, cfg.lr  # w[tile, action]
+    w = q_net.w.data  # w[tile, action]
     batcher = EpisodeBatcher()  # each env's unfinished episode, until it ends
 
     evaluate = ReturnEvaluator(actor, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video)
@@ -153,6 +155,7 @@ def train_gym(cfg: Config) -> dict:
         for data in tr.batches(source):
             decay_epsilon(explore, data.numel())
             finished = batcher.add(data)  # the episodes that ended in this batch, back to back, or None
+            alpha = linear_decay(cfg.lr, tr.frames, cfg.total_frames) if cfg.lr_anneal else cfg.lr
             for ep in split_episodes(finished) if finished is not None else ():
                 # the episode ends after its last step (a 500-step truncation counts as the end)
                 G = discounted_returns(ep["next", "reward"].squeeze(-1), cfg.gamma)  # G_t, t = 0 … T−1

@@ -39,7 +39,8 @@ from envs.errors import ConfigError
 
 # The book's linear_q_cartpole.py: one env, an update after every step, 50 iterations × 2e4 steps.
 BOOK = dict(num_envs=1, frames_per_batch=1, lr=0.0025, gamma=0.99, epsilon_start=1.0, epsilon_end=0.05,
-            epsilon_decay_frames=100_000, total_frames=1_000_000, eval_every=20_000, checkpoint_every=100_000)
+            epsilon_decay_frames=100_000, total_frames=1_000_000, eval_every=20_000, checkpoint_every=100_000,
+            lr_anneal=False)
 
 
 @dataclass
@@ -68,6 +69,8 @@ class Config(dqn.Config):
     """ε after the decay"""
     epsilon_decay_frames: int = 20_000
     """frames over which ε falls linearly from epsilon_start to epsilon_end"""
+    loss: Literal["l2", "huber"] = "l2"
+    """l2: the book's update w ← w + α δ_t ∇_w Q (huber clips δ_t to ±1)"""
     max_grad_norm: float | None = None
     """must stay none: the gradients are sparse (and the book does not clip)"""
     num_tilings: int = 8

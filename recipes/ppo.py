@@ -33,14 +33,14 @@ from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, shared=True, hidden=(64, 64, 64), activation="relu", lr=2.5e-4, entropy_coef=0.01,
                     rollout_len=64, minibatch_size=64, epochs=4, gae_lambda=0.95, clip_epsilon=0.12,
-                    clip_epsilon_end=0.02, total_frames=1_000_000, eval_every=20_000)
+                    clip_epsilon_end=0.02, total_frames=1_000_000, eval_every=20_000, lr_anneal=False)
 BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, entropy_coef=0.0025, rollout_len=128, minibatch_size=64, epochs=4,
                   gae_lambda=0.95, clip_epsilon=0.12, clip_epsilon_end=0.02, total_frames=7_500_000,
-                  eval_every=250_000, checkpoint_every=250_000)
+                  eval_every=250_000, checkpoint_every=250_000, lr_anneal=False)
 BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="tanh", lr=2e-4, value_lr=3e-4,
                        entropy_coef=0.1, rollout_len=2048, minibatch_size=1024, epochs=4, gae_lambda=0.95,
                        clip_epsilon=0.12, clip_epsilon_end=0.02, total_frames=4_000_000, eval_every=100_000,
-                       eval_sample=True)
+                       eval_sample=True, lr_anneal=False)
 # CPU settings for MuJoCo: 64 envs × 32 steps = 2048 frames per batch, 10 epochs of 64-frame minibatches with A_t
 # re-estimated before each, rewards scaled by the return's std, lr annealed, no advantage standardisation
 # (HalfCheetah-v5 1M: 6,000-7,800 on seeds 0-1, README); 64 envs also amortise TorchRL's per-step cost

@@ -95,15 +95,17 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
     """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
 
     ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
-    untouched (an ε > 0 evaluation policy draws from a forked stream). ``video`` collects env 0's frames.
+    untouched (an ε > 0 evaluation policy and the env's seeding draw from a forked stream), so how
+    often a run evaluates never changes its training. ``video`` collects env 0's frames.
     """
-    env.set_seed(seed)
-    forget_last_step(env)
-    td = env.reset()
     returns = torch.full((episodes,), float("nan"))
     finished = torch.zeros(episodes, dtype=torch.bool)
+    # Inside the fork: TorchRL's set_seed and reset draw from the global RNG, which training owns.
     with torch.random.fork_rng(), set_exploration_type(ExplorationType.DETERMINISTIC):
         torch.manual_seed(seed)
+        env.set_seed(seed)
+        forget_last_step(env)
+        td = env.reset()
         while not finished.all():
             if video is not None and not finished[0]:
                 video.append(vector_env(env).envs[0].render())

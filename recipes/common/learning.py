@@ -92,6 +92,19 @@ def gradient_step(optim: torch.optim.Optimizer, loss: torch.Tensor, params, max_
     optim.step()
 
 
+def linear_decay(value: float, frames: int, total_frames: int) -> float:
+    """``value`` decayed linearly to 0 at ``total_frames`` (a step size annealed over the run)."""
+    return value * max(0.0, 1.0 - frames / total_frames)
+
+
+def anneal_lr(optim: torch.optim.Optimizer, base_lrs: list[float], frames: int, total_frames: int) -> None:
+    """Sets each parameter group's lr to its base lr decayed linearly to 0 at ``total_frames``. Set from the frame
+    count, so a resumed run follows the same schedule; the last updates barely move θ, which keeps the final
+    network (what a run leaves) close to the one its last evaluations scored."""
+    for group, lr in zip(optim.param_groups, base_lrs):
+        group["lr"] = linear_decay(lr, frames, total_frames)
+
+
 def write_video(path: Path, frames: list, fps: int) -> Path:
     import imageio.v2 as imageio
 

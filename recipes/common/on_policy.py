@@ -29,7 +29,7 @@ from modules.pg_losses import ReturnScaler
 from modules.policies import make_actor_critic
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit
-from recipes.common.learning import LearningConfig, Trainer, gradient_step
+from recipes.common.learning import LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
 
@@ -73,8 +73,9 @@ class PGConfig(LearningConfig):
     """normalise observations by running mean/std, clipped to ±10 (auto: on for MuJoCo tasks); evaluation uses the training statistics, frozen"""
     reward_norm: bool = False
     """scale rewards by the running std of the discounted return (as gymnasium's NormalizeReward; MuJoCo PPO)"""
-    lr_anneal: bool = False
-    """decay the learning rates linearly to 0 over total_frames"""
+    lr_anneal: bool = True
+    """decay the learning rates linearly to 0 over total_frames, so the final policy is a settled one (the book:
+    constant; --no-lr-anneal)"""
     eval_sample: bool = False
     """evaluate by sampling a ~ π(·|s) (default: deterministic, the most likely action or the Gaussian mean μ)"""
     sticky_actions: float = 0.0
@@ -108,7 +109,7 @@ class PGConfig(LearningConfig):
 # The book's REINFORCE settings (9.3 and 9.4, with or without the baseline): 1 env, 1M steps.
 BOOK_REINFORCE = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu",
                       normalize_advantage=False, max_grad_norm=None, rollout_len=64, total_frames=1_000_000,
-                      eval_every=20_000)
+                      eval_every=20_000, lr_anneal=False)
 
 
 @dataclass
@@ -285,8 +286,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
             if before_update is not None:
                 before_update(cfg, loss_module, tr.frames)
             if cfg.lr_anneal:
-                for group, lr in zip(optim.param_groups, base_lrs):
-                    group["lr"] = lr * max(0.0, 1.0 - tr.frames / cfg.total_frames)
+                anneal_lr(optim, base_lrs, tr.frames, cfg.total_frames)
             out = update_on_batch(cfg, data, loss_module, optim, estimate=estimate, check=count_step)
             tr.log({f"train/{k}": v for k, v in out["losses"].items()})
         return tr.finish()

@@ -72,20 +72,22 @@ def targets(bootstrap):
     return [r + GAMMA * (1 - t) * q for r, t, q in zip(REWARD, TERMINATED, bootstrap)]
 
 
-def expected_loss(y):
-    return sum((yi - q) ** 2 for yi, q in zip(y, Q_SA)) / len(y)
+def expected_loss(y, loss="l2"):
+    def L(d):  # δ² (l2) or Huber: δ²/2 for |δ| ≤ 1, |δ| − 1/2 beyond
+        return d * d if loss == "l2" else (0.5 * d * d if abs(d) <= 1 else abs(d) - 0.5)
+    return sum(L(yi - q) for yi, q in zip(y, Q_SA)) / len(y)
 
 
 @pytest.mark.parametrize("make, bootstrap", [
     (dqn.make_loss, MAX_Q_TARGET),  # y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻)
     (double_dqn.make_loss, Q_TARGET_AT_ONLINE_ARGMAX),  # y = r + γ (1 − terminated) Q(s', argmax_a' Q(s', a'; θ); θ⁻)
 ], ids=["dqn", "double_dqn"])
-def test_loss_is_mean_squared_error_to_the_hand_computed_target(make, bootstrap):
-    loss_module, _ = make_loss(make)
+@pytest.mark.parametrize("loss", ["l2", "huber"])
+def test_loss_is_the_td_loss_to_the_hand_computed_target(make, bootstrap, loss):
+    loss_module, _ = make_loss(make, dqn.Config(loss=loss))
     td = batch()
-    loss = loss_module(td)["loss"]
     y = targets(bootstrap)
-    assert loss.item() == pytest.approx(expected_loss(y), rel=1e-6)
+    assert loss_module(td)["loss"].item() == pytest.approx(expected_loss(y, loss), rel=1e-6)
     # DQNLoss writes the squared TD error (y − Q(s, a))² as the priority of each transition
     delta2 = [(yi - q) ** 2 for yi, q in zip(y, Q_SA)]
     torch.testing.assert_close(td["td_error"].squeeze(-1), torch.tensor(delta2))
@@ -112,7 +114,7 @@ def test_truncated_transition_bootstraps_and_terminated_does_not():
 
 def test_without_target_network_the_target_uses_theta_and_is_a_semi_gradient():
     """--no-target-network: y = r + γ (1 − terminated) max_a' Q(s', a'; θ), and no gradient flows through y."""
-    loss_module, net = make_loss(dqn.make_loss, dqn.Config(target_network=False))
+    loss_module, net = make_loss(dqn.make_loss, dqn.Config(target_network=False, loss="l2"))
     assert not loss_module.delay_value
     td = batch()
     loss = loss_module(td)["loss"]
