@@ -68,8 +68,8 @@ class Config(LearningConfig):
     lr: float = 2.3e-3
     """Adam learning rate"""
     lr_anneal: bool = True
-    """decay the learning rate linearly to 0 over total_frames, so the final network is a settled one (the book:
-    constant)"""
+    """decay the learning rate linearly to 0 over total_frames (the book: constant), so the final network is a
+    settled one"""
     loss: Literal["l2", "huber"] = "l2"
     """the TD loss on δ = y − Q(s, a; θ): l2 (δ², the book's) or huber (δ² near 0, |δ| beyond 1: one large δ
     cannot throw θ far)"""

@@ -67,9 +67,10 @@ class Config(PGConfig):
     num_envs: int = 8
     rollout_len: int = 32
     minibatch_size: int | None = 64
-    lr: float = 1e-3
+    lr: float = 3e-4  # 1e-3 collapsed on CartPole seed 4 after solving it (README, final returns)
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
+    total_frames: int = 100_000  # CartPole is solved from the first evaluations (MuJoCo: 1M, CPU_MUJOCO)
 
     PRESETS: ClassVar = {"cpu": {"MuJoCo": CPU_MUJOCO},
                          "book": {"classic control": BOOK_CLASSIC, "Atari": BOOK_ATARI, "continuous": BOOK_CONTINUOUS}}

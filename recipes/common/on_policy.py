@@ -74,8 +74,8 @@ class PGConfig(LearningConfig):
     reward_norm: bool = False
     """scale rewards by the running std of the discounted return (as gymnasium's NormalizeReward; MuJoCo PPO)"""
     lr_anneal: bool = True
-    """decay the learning rates linearly to 0 over total_frames, so the final policy is a settled one (the book:
-    constant; --no-lr-anneal)"""
+    """decay the learning rates linearly to 0 over total_frames (the book: constant), so the final policy is a
+    settled one"""
     eval_sample: bool = False
     """evaluate by sampling a ~ π(·|s) (default: deterministic, the most likely action or the Gaussian mean μ)"""
     sticky_actions: float = 0.0

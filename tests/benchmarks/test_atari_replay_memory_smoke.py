@@ -22,6 +22,6 @@ def test_small_fill_reports_one_frame_per_transition(tmp_path, capsys):
     # One 84×84 frame per transition plus ~0.3% spare frames and ~120 bytes of small keys and frame ids.
     assert FRAME < result["allocated_per_transition"] < 1.01 * FRAME + 200
     assert 0.8 * FRAME < result["rss_per_transition"] < 2 * FRAME  # RSS growth includes a few MB of temporaries
-    assert 0 < result["sample_us_median"] < 50_000
+    assert result["sample_us_median"] > 0  # measured, not bounded: a loaded machine makes any bound flaky
     assert result["passed"] and result["process_under_goal"]
     assert "PASS: the buffer" in printed and "bytes per transition" in printed

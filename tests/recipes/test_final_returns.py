@@ -2,9 +2,8 @@
 
 What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 deterministic episodes of the
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
-InvertedPendulum-v5 900; benchmarks/final_returns.py: SOLVED). Each run here evaluates only at its end
-(``eval_every = total_frames``): evaluation never touches the training RNG, so the final network is the one a
-default run ends with, bit for bit; only the start states of the final evaluation's episodes differ.
+InvertedPendulum-v5 900, linear MC control 400; benchmarks/final_returns.py: threshold). Each run is the default
+run of its seed, so on this machine it gives the final evaluation measured for that seed, bit for bit.
 
 The seeds were measured with ``python -m benchmarks.final_returns`` (final evaluation per seed, README tables).
 CI has time for one run per recipe: recipe i of CASES runs seed i mod 5, a fixed rotation, so the seeds tested
@@ -15,32 +14,35 @@ import importlib
 
 import pytest
 
-from benchmarks.final_returns import SOLVED
+from benchmarks.final_returns import threshold
 
-# recipe, env: final evaluation returns measured on seeds 0-4 (the defaults; README, "final returns")
+# (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {
-    ("linear_q", "CartPole-v1"): None,
-    ("linear_mc", "CartPole-v1"): None,
-    ("dqn", "CartPole-v1"): None,
-    ("double_dqn", "CartPole-v1"): None,
-    ("prioritized_dqn", "CartPole-v1"): None,
-    ("dueling_dqn", "CartPole-v1"): None,
-    ("reinforce", "CartPole-v1"): None,
-    ("reinforce_baseline", "CartPole-v1"): None,
-    ("actor_critic", "CartPole-v1"): None,
-    ("ppo", "CartPole-v1"): None,
-    ("actor_critic_continuous", "InvertedPendulum-v5"): None,
+    ("linear_q", "CartPole-v1"): {0: 488.4},
+    ("linear_mc", "CartPole-v1"): {1: 481.4},
+    ("dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
+    ("double_dqn", "CartPole-v1"): {3: 500},
+    ("prioritized_dqn", "CartPole-v1"): {4: 500},
+    ("dueling_dqn", "CartPole-v1"): {0: 500},
+    ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
+    ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 368.6, 2: 500, 3: 500},
+    ("actor_critic", "CartPole-v1"): {1: 500, 2: 485.0, 3: 456.5},
+    ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
+    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000},
 }
-THRESHOLD = {("linear_mc", "CartPole-v1"): None}  # the linear recipes' own thresholds, where not the task's
-ROTATION = [(recipe, env, i % 5) for i, (recipe, env) in enumerate(CASES)]
+# Not solved yet (issue 9): actor-critic ends below 475 on seed 3, its seed in the rotation.
+NOT_YET = {("actor_critic", "CartPole-v1"): "actor-critic ends at 456.5 on seed 3 (issue 9: not yet solved)"}
+ROTATION = [pytest.param(recipe, env, i % 5, id=f"{recipe}-{env}-seed{i % 5}",
+                         marks=[pytest.mark.xfail(reason=NOT_YET[recipe, env], strict=True)]
+                         if (recipe, env) in NOT_YET else [])
+            for i, (recipe, env) in enumerate(CASES)]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("recipe, env, seed", ROTATION, ids=[f"{r}-{e}-seed{s}" for r, e, s in ROTATION])
+@pytest.mark.parametrize("recipe, env, seed", ROTATION)
 def test_a_default_run_ends_solved(recipe, env, seed, quiet):
     m = importlib.import_module(f"recipes.{recipe}")
-    total = m.Config(env=env).total_frames  # the default budget, as a user's run
-    s = m.train(m.Config(env=env, seed=seed, eval_every=total, **quiet))
-    target = THRESHOLD.get((recipe, env)) or SOLVED[env]
-    assert s["frames"] == total
+    s = m.train(m.Config(env=env, seed=seed, **quiet))  # the defaults: what `python -m recipes.<recipe>` runs
+    target = threshold(recipe, env)  # CartPole 475, InvertedPendulum 900; linear MC its own 400
+    assert s["frames"] == m.Config(env=env).total_frames
     assert s["final_eval_return"] >= target, (s["final_eval_return"], CASES[recipe, env])

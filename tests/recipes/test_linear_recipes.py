@@ -121,17 +121,6 @@ def test_nn_policy_evaluation_matches_exact_v_pi(quiet):
     assert max_error(s["exact"], V_RANDOM) < 1e-3
 
 
-# --- learning: linear Q-learning on CartPole ------------------------------------------------------
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_linear_q_learns_cartpole(seed, tmp_path):
-    # Measured greedy evaluation return (10 episodes) at 50k frames, CPU defaults, seeds 0-4:
-    #   399, 497, 500, 490, 498 (100k frames, the default: 500, 500, 490, 500, 434). About 15 s each.
-    s = linear_q.train(linear_q.Config(seed=seed, total_frames=50_000, run_dir=str(tmp_path / "run"),
-                                       logger="none", quiet=True))
-    assert s["final_eval_return"] > 200
-
-
 # --- the command line ----------------------------------------------------------------------------
 RECIPES = ["linear_q", "linear_mc", "nn_policy_evaluation"]
 
