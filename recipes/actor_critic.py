@@ -42,7 +42,7 @@ class Config(PGConfig):
     """λ of the advantage estimate Σ (γλ)^k δ_{t+k} (1: the book's discounted sum of TD errors)"""
     num_envs: int = 8
     rollout_len: int = 16
-    lr: float = 3e-4  # 1e-3 collapsed on 2 of 3 seeds: one step per 128 frames is a noisy gradient (README)
+    lr: float = 3e-4  # 1e-3 fell from 500 to 162 and 365 on seeds 1, 2 (README, final returns)
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
 

@@ -11,6 +11,7 @@ Algorithm (book 7.6), with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻)
     for each step: a ~ ε-greedy(Q(s, ·; θ)); store (s, a, r, s') in D
     every `update_every` steps: sample a minibatch from D; θ ← θ − lr ∇θ (y − Q(s, a; θ))²
     every C updates: θ⁻ ← θ
+    lr decays linearly to 0 over the run (--no-lr-anneal: constant, as the book), so the final θ is a settled one
 
 Variants swap one component (see double_dqn.py, prioritized_dqn.py, dueling_dqn.py, linear_q.py):
     train(cfg, make_env=..., make_network=..., make_loss=..., make_buffer=..., make_optimizer=...,

@@ -25,8 +25,9 @@ Features x(s, a):
 The update is sequential over t, as in the book: with tile coding, consecutive states share most tiles, and
 summing an episode's 500 updates computed from one w would move a shared weight up to 500·α·δ at once.
 
-Expected: CartPole, CPU defaults, 200k frames, seeds 0-2: evaluation 291, 469, 447, training return of the last
-10k frames 305, 428, 413; about 1-3 minutes. Book (1M steps, 5 seeds): final training return 437.4 (395.7–465.2).
+Expected: CartPole, CPU defaults (α decayed to 0 over the run), 200k frames, seed 1: final evaluation 481 (with a
+constant α, seeds 0-2: 291, 469, 447); about 4 minutes. Book (1M steps, 5 seeds): final training return 437.4
+(395.7–465.2).
 Service dog, 10 runs, V(s) = max_a Q(s, a) beside V* = 6.2, 8.0, 10, 7.2: after 10000 episodes 6.04, 7.91, 10.00,
 6.96, a little below V* since ε stays 0.05 (the book's procedure re-run, mean of 3 seeds: 6.01, 7.89, 10.0, 6.97).
 w_s + w_a cannot fit every action's value, but V needs only each state's greedy action, and each state has its

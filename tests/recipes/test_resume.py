@@ -154,10 +154,12 @@ def test_resume_with_a_larger_budget_continues_the_shorter_run(mod, uninterrupte
     For PER this needs β's schedule not to depend on --total-frames: prioritized_dqn.update_priorities anneals β
     with progress = frames / total_frames, so the first 512 frames of a 512-frame run use another β than those of
     a 1024-frame run. With a ``beta_frames`` option (β reaches 1 after that many frames) the two runs give it the
-    same value."""
+    same value. The lr is constant here: annealed (the default), it decays to 0 at --total-frames, so an extended
+    run follows the new, longer schedule from where it resumes (test below)."""
     b_dir = tmp_path / "b"
     fixed = {"beta_frames": SMALL["total_frames"]} if hasattr(mod.Config(), "beta_frames") else {}
-    if mod is prioritized_dqn and fixed:
+    fixed["lr_anneal"] = False
+    if fixed:
         a_dir = tmp_path / "a"
         mod.train(mod.Config(**SMALL, **fixed, run_dir=str(a_dir), logger="none", quiet=True))
     else:
@@ -182,3 +184,14 @@ def test_atari_crash_then_resume_equals_the_uninterrupted_run(tmp_path):
     assert final_state(b_dir)["trainer"]["frames"] == 120
     dqn.train(dqn.Config(**atari, resume=str(b_dir), logger="none", quiet=True))
     assert_same_run(a_dir, b_dir)
+
+
+def test_an_extended_run_anneals_the_lr_toward_the_new_budget(tmp_path):
+    """--resume with a larger --total-frames: lr = lr₀ (1 − frames / total_frames) with the new total."""
+    b_dir = tmp_path / "b"
+    dqn.train(dqn.Config(**dict(SMALL, total_frames=512), run_dir=str(b_dir), logger="none", quiet=True))
+    lr_at_end = final_state(b_dir)["optim"]["param_groups"][0]["lr"]
+    dqn.train(dqn.Config(**SMALL, resume=str(b_dir), logger="none", quiet=True))
+    lr0 = SMALL.get("lr", dqn.Config().lr)
+    assert lr_at_end == pytest.approx(lr0 * (1 - 448 / 512))  # set before the updates of the last batch
+    assert final_state(b_dir)["optim"]["param_groups"][0]["lr"] == pytest.approx(lr0 * (1 - 960 / 1024))
