@@ -89,10 +89,10 @@ def test_quick_prints_tables_with_finite_numbers(tmp_path, capsys):
 
 
 def test_budget_equal_to_a_config_default_is_kept():
-    """A HalfCheetah budget equal to the Config default (200k) is given, so the CPU MuJoCo preset leaves it alone
+    """A HalfCheetah budget equal to the Config default (100k) is given, so the CPU MuJoCo preset leaves it alone
     (it used to be replaced by the preset's, and the benchmark had to refuse it)."""
-    assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=ppo.Config().total_frames).total_frames == 200_000
-    assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=100_000).total_frames == 100_000
+    assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=ppo.Config().total_frames).total_frames == 100_000
+    assert ppo_speed.recipe_config("HalfCheetah-v5", total_frames=200_000).total_frames == 200_000
     assert ppo_speed.recipe_config("HalfCheetah-v5").total_frames == ppo.CPU_MUJOCO["total_frames"]
 
 

@@ -44,5 +44,5 @@ def test_a_default_run_ends_solved(recipe, env, seed, quiet):
     m = importlib.import_module(f"recipes.{recipe}")
     s = m.train(m.Config(env=env, seed=seed, **quiet))  # the defaults: what `python -m recipes.<recipe>` runs
     target = threshold(recipe, env)  # CartPole 475, InvertedPendulum 900; linear MC its own 400
-    assert s["frames"] == m.Config(env=env).total_frames
+    assert s["frames"] >= m.Config(env=env).total_frames  # whole batches: DQN runs to 60,160
     assert s["final_eval_return"] >= target, (s["final_eval_return"], CASES[recipe, env])

@@ -69,8 +69,9 @@ def test_linear_mc_cartpole_smoke(quiet):
 
 
 def test_linear_mc_resume_continues_exactly(tmp_path):
-    """A run stopped at a checkpoint and resumed ends with the same weights as one run straight through."""
-    kw = dict(eval_every=640, eval_episodes=2, checkpoint_every=640, logger="none", quiet=True)
+    """A run stopped at a checkpoint and resumed ends with the same weights as one run straight through (with a
+    constant α: an annealed one decays toward the budget, which the resumed run extends)."""
+    kw = dict(lr_anneal=False, eval_every=640, eval_episodes=2, checkpoint_every=640, logger="none", quiet=True)
     whole = linear_mc.train(linear_mc.Config(total_frames=1920, run_dir=str(tmp_path / "a"), **kw))
     linear_mc.train(linear_mc.Config(total_frames=640, run_dir=str(tmp_path / "b"), **kw))
     resumed = linear_mc.train(linear_mc.Config(total_frames=1920, resume=str(tmp_path / "b"), **kw))
