@@ -147,7 +147,7 @@ def test_crash_mid_batch_then_resume_equals_the_uninterrupted_run(mod, uninterru
 
 
 @pytest.mark.parametrize("mod", [dqn, prioritized_dqn], ids=["dqn", "prioritized_dqn"])
-def test_resume_with_a_larger_budget_continues_the_shorter_run(mod, uninterrupted, tmp_path):
+def test_resume_with_a_larger_budget_continues_the_shorter_run(mod, tmp_path):
     """Run to 512 frames, then --resume with --total-frames 1024 (allowed: total_frames is a run-control option):
     the same as one run to 1024.
 
@@ -158,12 +158,9 @@ def test_resume_with_a_larger_budget_continues_the_shorter_run(mod, uninterrupte
     run follows the new, longer schedule from where it resumes (test below)."""
     b_dir = tmp_path / "b"
     fixed = {"beta_frames": SMALL["total_frames"]} if hasattr(mod.Config(), "beta_frames") else {}
-    fixed["lr_anneal"] = False
-    if fixed:
-        a_dir = tmp_path / "a"
-        mod.train(mod.Config(**SMALL, **fixed, run_dir=str(a_dir), logger="none", quiet=True))
-    else:
-        a_dir = uninterrupted(mod)
+    fixed["lr_anneal"] = False  # so run A is its own constant-lr run, not the shared uninterrupted one
+    a_dir = tmp_path / "a"
+    mod.train(mod.Config(**SMALL, **fixed, run_dir=str(a_dir), logger="none", quiet=True))
     mod.train(mod.Config(**dict(SMALL, total_frames=512), **fixed, run_dir=str(b_dir), logger="none", quiet=True))
     assert summary(b_dir)["frames"] == 512
     mod.train(mod.Config(**SMALL, **fixed, resume=str(b_dir), logger="none", quiet=True))
