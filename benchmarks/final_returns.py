@@ -41,7 +41,7 @@ TASKS = [("linear_q", "CartPole-v1"), ("linear_mc", "CartPole-v1"),
          ("dqn", "CartPole-v1"), ("double_dqn", "CartPole-v1"), ("prioritized_dqn", "CartPole-v1"),
          ("dueling_dqn", "CartPole-v1"),
          ("reinforce", "CartPole-v1"), ("reinforce_baseline", "CartPole-v1"), ("actor_critic", "CartPole-v1"),
-         ("ppo", "CartPole-v1"), ("actor_critic_continuous", "InvertedPendulum-v5"),
+         ("ppo", "CartPole-v1"), ("actor_critic_continuous", "InvertedPendulum-v5"), ("distributed_ppo", "CartPole-v1"),
          ("ppo", "InvertedPendulum-v5")]
 
 

@@ -26,11 +26,14 @@ class RunningObsNorm(Transform):
         super().__init__(in_keys=[key], out_keys=[key])
         self.key, self.clip, self.frozen = key, clip, frozen
         self.stats = RunningMeanStd((obs_dim,))
+        self.seen: RunningMeanStd | None = None  # set: also gathers what it sees, frozen or not (distributed actors)
 
     def update(self, x: torch.Tensor) -> None:
         """Merges a batch [B, D] into the running mean/var (a frozen transform keeps its statistics)."""
         if not self.frozen:
             self.stats.update(x)
+        if self.seen is not None:
+            self.seen.update(x)
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         mean, var = self.stats.mean.to(x.dtype), self.stats.var.to(x.dtype)

@@ -30,12 +30,23 @@ class RunningMeanStd(nn.Module):
     def update(self, x: torch.Tensor) -> None:
         """Merges the samples of ``x`` [..., *shape] (all leading dims are sample dims; an empty batch is a no-op)."""
         x = x.reshape(-1, *self.mean.shape).to(torch.float64)
-        n = x.shape[0]
-        if n == 0:
+        if x.shape[0] == 0:
             return
+        self.merge(x.shape[0], x.mean(0), x.var(0, unbiased=False))
+
+    @torch.no_grad()
+    def merge(self, n, mean: torch.Tensor, var: torch.Tensor) -> None:
+        """Merges the statistics of n samples (their mean and variance), e.g. another RunningMeanStd's: what
+        distributed actors send the learner (recipes/distributed_ppo.py)."""
+        n = torch.as_tensor(n, dtype=torch.float64)
+        mean, var = mean.to(torch.float64), var.to(torch.float64)
         total = self.count + n
-        delta = x.mean(0) - self.mean
-        m2 = self.var * self.count + x.var(0, unbiased=False) * n + delta.pow(2) * self.count * n / total
+        delta = mean - self.mean
+        m2 = self.var * self.count + var * n + delta.pow(2) * self.count * n / total
         self.mean += delta * n / total
         self.var.copy_(m2 / total)
         self.count.copy_(total)
+
+    def merge_from(self, other: "RunningMeanStd") -> None:
+        """Merges another RunningMeanStd (its count includes the 1e-4 prior, negligible next to real counts)."""
+        self.merge(other.count, other.mean, other.var)

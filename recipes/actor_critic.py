@@ -26,6 +26,7 @@ from envs.gym_envs import is_atari
 from recipes.common.config import check_unit, main
 from recipes.common.on_policy import PGConfig
 from recipes.common.on_policy import estimate_advantage as estimate  # A_t by GAE(γ, λ) with the current V
+from recipes.common.on_policy import VALUE_LOSS
 from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", rollout_len=64, entropy_coef=0.0,
@@ -58,7 +59,7 @@ class Config(PGConfig):
 
 def make_loss(cfg: Config, actor, critic) -> A2CLoss:
     loss = A2CLoss(actor, critic, entropy_bonus=cfg.entropy_coef > 0, entropy_coeff=cfg.entropy_coef,
-                   critic_coeff=cfg.value_coef, loss_critic_type="l2")
+                   critic_coeff=cfg.value_coef, loss_critic_type=VALUE_LOSS[cfg.value_loss])
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.gae_lambda)
     return loss
 

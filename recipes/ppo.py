@@ -29,6 +29,7 @@ from envs.gym_envs import is_atari, is_mujoco
 from recipes.common.config import check_unit, main
 from recipes.common.on_policy import PGConfig, update_on_batch
 from recipes.common.on_policy import estimate_advantage as estimate  # A_t by GAE(γ, λ) with the current V
+from recipes.common.on_policy import VALUE_LOSS
 from recipes.common.on_policy import train as train_on_policy
 
 BOOK_CLASSIC = dict(num_envs=1, shared=True, hidden=(64, 64, 64), activation="relu", lr=2.5e-4, entropy_coef=0.01,
@@ -97,7 +98,8 @@ def clip_epsilon(cfg: Config, frames: int) -> float:
 
 def make_loss(cfg: Config, actor, critic) -> ClipPPOLoss:
     loss = ClipPPOLoss(actor, critic, clip_epsilon=cfg.clip_epsilon, entropy_bonus=cfg.entropy_coef > 0,
-                       entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef, loss_critic_type="l2")
+                       entropy_coeff=cfg.entropy_coef, critic_coeff=cfg.value_coef,
+                       loss_critic_type=VALUE_LOSS[cfg.value_loss])
     loss.make_value_estimator(ValueEstimators.GAE, gamma=cfg.gamma, lmbda=cfg.gae_lambda)
     return loss
 
@@ -106,11 +108,12 @@ def set_clip(cfg: Config, loss: ClipPPOLoss, frames: int) -> None:
     loss.clip_epsilon.fill_(clip_epsilon(cfg, frames))
 
 
-def update(cfg: Config, data, loss: ClipPPOLoss, optim, frames: int, *, check=None) -> dict:
+def update(cfg: Config, data, loss: ClipPPOLoss, optim, frames: int, *, check=None, shard=None) -> dict:
     """PPO's update on one batch [N, T] (e.g. one a learner received from actors): ε set for ``frames``, then
-    K epochs of minibatch steps with A_t estimated by GAE (re-estimated per epoch with --recompute-advantage)."""
+    K epochs of minibatch steps with A_t estimated by GAE (re-estimated per epoch with --recompute-advantage);
+    ``shard=(rank, k)``: learner ``rank`` of k data-parallel ones (recipes/distributed_ppo.py)."""
     set_clip(cfg, loss, frames)
-    return update_on_batch(cfg, data, loss, optim, estimate=estimate, check=check)
+    return update_on_batch(cfg, data, loss, optim, estimate=estimate, check=check, shard=shard)
 
 
 def train(cfg: Config, *, make_loss=make_loss, estimate=estimate, before_update=set_clip, **components) -> dict:

@@ -14,13 +14,23 @@ ReinforceLoss gives −log π · δ and the value loss (V_w − G_t)².
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from torchrl.objectives import ReinforceLoss
 
 from modules.pg_losses import gamma_t
 from modules.returns import discounted_returns
 from recipes.common.config import main
-from recipes.common.on_policy import MonteCarloPGConfig as Config
+from recipes.common.on_policy import MonteCarloPGConfig
+from recipes.common.on_policy import VALUE_LOSS
 from recipes.common.on_policy import train as train_on_policy
+
+
+@dataclass
+class Config(MonteCarloPGConfig):
+    # γ^t-weighted steps ended 369 and 455 on seeds 1 and 4; unweighted, 478-500 on all five (README, final
+    # returns). The book preset keeps the book's weighting.
+    discount_weight: bool = False
 
 
 def estimate(cfg: Config, data, loss) -> None:
@@ -33,7 +43,7 @@ def estimate(cfg: Config, data, loss) -> None:
 
 
 def make_loss(cfg: Config, actor, critic):
-    return ReinforceLoss(actor, critic, loss_critic_type="l2")
+    return ReinforceLoss(actor, critic, loss_critic_type=VALUE_LOSS[cfg.value_loss])
 
 
 def train(cfg: Config, *, make_loss=make_loss, estimate=estimate) -> dict:

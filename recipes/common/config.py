@@ -14,7 +14,8 @@ from envs.errors import ConfigError, TrainingError
 C = TypeVar("C")
 
 # Options that may differ between a run and its resumption (they do not change what is computed).
-RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return", "checkpoint_every")
+RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return", "checkpoint_every",
+               "ray_address")
 
 
 @dataclass

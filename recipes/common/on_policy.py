@@ -63,6 +63,9 @@ class PGConfig(LearningConfig):
     """c_H: weight of the entropy bonus H(π(·|s)) (book 9.6)"""
     value_coef: float = 0.5
     """c_V: weight of the value loss"""
+    value_loss: Literal["l2", "huber"] = "l2"
+    """the value loss: (V_w(s_t) − target)² (the book's), or Huber (quadratic within 1, linear beyond: the critic's
+    gradient stays bounded when returns are large)"""
     normalize_advantage: bool = True
     """standardise A_t over each batch (mean 0, std 1)"""
     recompute_advantage: bool = False
@@ -107,7 +110,7 @@ class PGConfig(LearningConfig):
 
 
 # The book's REINFORCE settings (9.3 and 9.4, with or without the baseline): 1 env, 1M steps.
-BOOK_REINFORCE = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu",
+BOOK_REINFORCE = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", discount_weight=True,
                       normalize_advantage=False, max_grad_norm=None, rollout_len=64, total_frames=1_000_000,
                       eval_every=20_000, lr_anneal=False)
 
@@ -125,6 +128,9 @@ class MonteCarloPGConfig(PGConfig):
 
     def env_family(self) -> str:
         return "any env"
+
+
+VALUE_LOSS = {"l2": "l2", "huber": "smooth_l1"}  # --value-loss → TorchRL's loss_critic_type
 
 
 def uses_obs_norm(cfg: PGConfig) -> bool:
@@ -214,10 +220,13 @@ def minibatches(data, size: int | None):
         yield data[perm[start:start + size]]
 
 
-def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimate_advantage, check=None) -> dict:
+def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimate_advantage, check=None,
+                    shard: tuple[int, int] | None = None) -> dict:
     """K = cfg.epochs passes over one batch: A_t estimated (again before each epoch with
     --recompute-advantage), then a gradient step per minibatch. ``check(loss)`` may stop the run (the NaN
-    guard). Returns the last minibatch's losses and the number of gradient steps taken."""
+    guard). ``shard=(rank, k)``: this learner takes every k-th frame of each minibatch (data parallelism,
+    recipes/common/ray_learners.py; the gradients are averaged over the k learners as they are computed).
+    Returns the last minibatch's losses and the number of gradient steps taken."""
     params = [p for group in optim.param_groups for p in group["params"]]
     steps = 0
     for epoch in range(cfg.epochs):
@@ -228,6 +237,8 @@ def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimat
                     data["advantage"] = normalize(data["advantage"])
             flat = data.reshape(-1)
         for batch in minibatches(flat, cfg.minibatch_size):
+            if shard is not None:
+                batch = batch[shard[0]::shard[1]]
             # ---- the update: θ ← θ − lr ∇θ loss(θ) on a minibatch ----------------------------
             losses = loss_module(batch)
             loss = sum(v for k, v in losses.items() if k.startswith("loss_"))

@@ -25,7 +25,7 @@ CASES = {
     ("prioritized_dqn", "CartPole-v1"): {4: 500},
     ("dueling_dqn", "CartPole-v1"): {0: 500},
     ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 368.6, 2: 500, 3: 500},
+    ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.9, 3: 500, 4: 478.1},
     ("actor_critic", "CartPole-v1"): {1: 500, 2: 485.0, 3: 456.5},
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000},

@@ -236,3 +236,13 @@ def test_recompute_advantage_reestimates_before_every_epoch(quiet):
     ppo.train(ppo.Config(**options, recompute_advantage=True, **dict(quiet, run_dir=quiet["run_dir"] + "2")),
               estimate=counting_estimate)
     assert len(calls) == 4 * 3
+
+
+@pytest.mark.parametrize("value_loss, torchrl_name", [("l2", "l2"), ("huber", "smooth_l1")])
+def test_value_loss_option_reaches_every_loss_with_a_critic(value_loss, torchrl_name):
+    from recipes.common.on_policy import make_env, make_networks
+
+    for mod in (actor_critic, ppo, reinforce_baseline):
+        cfg = mod.Config(value_loss=value_loss, num_envs=2, eval_episodes=2)
+        actor, critic = make_networks(cfg, make_env(cfg, train=False))
+        assert mod.make_loss(cfg, actor, critic).loss_critic_type == torchrl_name, mod.__name__

@@ -1,0 +1,109 @@
+"""Distributed PPO (recipes/distributed_ppo.py) against the single-process recipe (recipes/ppo.py) with the same
+total envs, side by side in one run, and a projection of frames/s to more actors.
+
+    .venv/bin/python -m benchmarks.distributed_scaling                       # HalfCheetah-v5, 100k frames each
+    .venv/bin/python -m benchmarks.distributed_scaling --frames 1000000      # the full budget (hours here)
+    .venv/bin/python -m benchmarks.distributed_scaling --env CartPole-v1 --frames 20480 --quick
+
+Sides, one after the other in one process (the order rotating with the repeat, so a change in load hits all):
+* ``ppo``: recipes.ppo with num_envs = A·E envs in one process (A·E = the largest actor count × envs per actor);
+* ``ray×A`` for A in --actors: recipes.distributed_ppo with A actors × E envs (A·E envs in all), local Ray.
+Every side has the same hyperparameters otherwise (ppo.Config for the env; MuJoCo: ppo.CPU_MUJOCO), so the batch
+per update differs only where the total envs do.
+
+Printed per side: env frames/s (over the run, evaluations and Ray start-up included), wall time, final evaluation,
+and for the Ray sides the learner's update time per iteration, the time the learner waited for the rollouts, and
+the broadcast of θ (put + the slowest actor's fetch).
+
+Projection (Amdahl, written in the README as a projection, not a measurement): one iteration with A actors, each
+on its own core, takes t(A) = t_roll + A·(t_learn,1 + t_bcast,1) — the rollout (T steps of E envs) runs in parallel,
+the learner's update grows with the batch (A·E·T frames) and the broadcast with the actors — so frames/s(A) =
+A·E·T / t(A), bounded by E·T / (t_learn,1 + t_bcast,1) however many actors. The per-actor learner and broadcast
+costs come from the largest Ray side measured, t_roll from its actors' own collection rate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import torch
+
+OUT = Path(__file__).resolve().parent / "out" / "distributed_scaling"
+
+
+def run_side(name: str, env: str, frames: int, actors: int, envs_per_actor: int, seed: int, quick: bool) -> dict:
+    from recipes import distributed_ppo, ppo
+
+    common = dict(env=env, seed=seed, total_frames=frames, logger="none", quiet=True,
+                  run_dir=str(OUT / "runs" / f"{name}-seed{seed}"), eval_every=frames // 2 if quick else frames // 4,
+                  eval_episodes=2 if quick else 10, checkpoint_every=frames)
+    t0 = time.perf_counter()
+    if name == "ppo":
+        s = ppo.train(ppo.Config(num_envs=actors * envs_per_actor, **common))
+    else:
+        s = distributed_ppo.train(distributed_ppo.Config(num_actors=actors, envs_per_actor=envs_per_actor, **common))
+    wall = time.perf_counter() - t0
+    row = {"side": name, "env": env, "seed": seed, "frames": s["frames"], "wall_s": round(wall, 1),
+           "sps": round(s["frames"] / wall, 1), "final": s["final_eval_return"], "load": os.getloadavg()}
+    if name != "ppo":
+        row.update({k: s[k] for k in ("learner_update_ms", "rollout_wait_ms", "broadcast_put_ms",
+                                      "broadcast_fetch_ms", "actors")})
+        row["num_actors"] = actors
+    return row
+
+
+def project(row: dict, envs_per_actor: int, rollout_len: int, counts=(1, 2, 4, 16, 64)) -> dict:
+    """frames/s at A actors from one measured Ray side (see the module docstring)."""
+    a = row["num_actors"]
+    learn_1 = row["learner_update_ms"] / 1e3 / a
+    bcast_1 = (row["broadcast_put_ms"] + row["broadcast_fetch_ms"]) / 1e3 / a
+    roll_sps = min(x["collect_sps"] for x in row["actors"])  # one actor's env frames/s while collecting
+    t_roll = envs_per_actor * rollout_len / roll_sps
+    return {n: round(n * envs_per_actor * rollout_len / (t_roll + n * (learn_1 + bcast_1)), 1) for n in counts}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="HalfCheetah-v5")
+    p.add_argument("--frames", type=int, default=100_352, help="env frames per side (whole batches)")
+    p.add_argument("--actors", type=int, nargs="+", default=[1, 2], help="actor counts of the Ray sides")
+    p.add_argument("--envs-per-actor", type=int, default=32)
+    p.add_argument("--repeats", type=int, default=1)
+    p.add_argument("--quick", action="store_true", help="2 evaluation episodes, 2 evaluations: a smoke check")
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    from recipes import ppo
+
+    rollout_len = ppo.Config(env=args.env).rollout_len
+    biggest = max(args.actors)
+    OUT.mkdir(parents=True, exist_ok=True)
+    rows = []
+    sides = ["ppo", *[f"ray×{a}" for a in args.actors]]
+    for rep in range(args.repeats):
+        for name in sides[rep % len(sides):] + sides[:rep % len(sides)]:
+            actors = biggest if name == "ppo" else int(name.split("×")[1])
+            envs = args.envs_per_actor * (biggest // actors) if name != "ppo" else args.envs_per_actor
+            row = run_side(name, args.env, args.frames, actors, envs, rep, args.quick)
+            rows.append(row)
+            print(json.dumps({k: v for k, v in row.items() if k != "actors"}), flush=True)
+    with (OUT / f"{args.env}.jsonl").open("a") as f:
+        for row in rows:
+            f.write(json.dumps(row) + "\n")
+    print(f"\n{'side':<8} {'frames/s':>9} {'wall s':>8} {'final':>8} {'learner ms':>11} {'wait ms':>8} {'bcast ms':>9}")
+    for r in rows:
+        extra = (f"{r['learner_update_ms']:>11.1f} {r['rollout_wait_ms']:>8.1f} "
+                 f"{r['broadcast_put_ms'] + r['broadcast_fetch_ms']:>9.2f}") if "num_actors" in r else ""
+        print(f"{r['side']:<8} {r['sps']:>9.1f} {r['wall_s']:>8.1f} {r['final']:>8.1f} {extra}")
+    ray_rows = [r for r in rows if r.get("num_actors") == biggest]
+    if ray_rows:
+        envs = args.envs_per_actor
+        print(f"\nprojection (Amdahl, from ray×{biggest}; {envs} envs × {rollout_len} steps per actor), frames/s:",
+              project(ray_rows[-1], envs, rollout_len))
+
+
+if __name__ == "__main__":
+    main()
