@@ -42,8 +42,10 @@ from recipes.common.ray_rollouts import RaySource, actor_seed
 from recipes.common.seeding import seed_everything
 
 # The book's dist_ppo_continuous: one env per actor, 2048-step sequences, 4M steps per actor (total_frames is
-# set from --num-actors); minibatch 2048 (sequence_length · epochs / 4)
+# set from --num-actors); minibatch 2048 (sequence_length · epochs / 4). Classic control: ppo's book settings,
+# one env per actor, the same budget per actor.
 BOOK = {**ppo.BOOK_CONTINUOUS, "envs_per_actor": 1, "rollout_len": 2048, "minibatch_size": 2048}
+BOOK_CLASSIC = {**ppo.BOOK_CLASSIC, "envs_per_actor": 1}
 BOOK_STEPS_PER_ACTOR = 4_000_000
 
 
@@ -62,7 +64,8 @@ class Config(ppo.Config):
     num_envs: int | None = None
     """total training envs: always num_actors × envs_per_actor (set from them)"""
 
-    PRESETS: ClassVar = {"cpu": {"MuJoCo": ppo.CPU_MUJOCO}, "book": {"continuous": BOOK, "classic control": BOOK}}
+    PRESETS: ClassVar = {"cpu": {"MuJoCo": ppo.CPU_MUJOCO},
+                         "book": {"continuous": BOOK, "classic control": BOOK_CLASSIC}}
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -149,10 +152,10 @@ def train(cfg: Config, *, make_loss=ppo.make_loss, update=ppo.update, make_actor
             stats = source.stats()
             return tr.finish(**stats, frames_per_actor=[a["frames"] for a in stats["actors"]],
                              learner_update_ms=round(1e3 * learn_s / max(iterations, 1), 3))
-        finally:
+        finally:  # the actors go, whatever stopped the run (the final checkpoint already holds their state)
             source.close()
             if learners is not None:
-                learners.close()  # the actors go, whatever stopped the run (the final checkpoint already has their state)
+                learners.close()
 
 
 if __name__ == "__main__":

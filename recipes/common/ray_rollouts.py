@@ -104,11 +104,12 @@ class RaySource:
     """The run loop's data source (recipes/common/learning.py: Trainer.batches) over ``num_actors`` Ray actors.
 
     ``make_env(cfg, index)`` builds actor ``index``'s envs and ``make_networks(cfg, env, critic=False)`` its
-    policy, whose weights follow the learner's ``policy``; ``obs_norm`` is the learner's RunningObsNorm (frozen, the evaluation env's), which holds the merged
-    statistics (None without observation normalisation)."""
+    policy, whose weights follow the learner's ``policy``; ``obs_norm`` is the learner's RunningObsNorm (frozen,
+    the evaluation env's), which holds the merged statistics (None without observation normalisation)."""
 
     def __init__(self, cfg, make_env, make_networks, *, policy, obs_norm: RunningObsNorm | None = None):
-        worker = ray.remote(RolloutWorker).options(**actor_options(cfg.num_actors + getattr(cfg, "num_learners", 1) - 1))
+        processes = cfg.num_actors + getattr(cfg, "num_learners", 1) - 1  # rollout actors and learner replicas
+        worker = ray.remote(RolloutWorker).options(**actor_options(processes))
         self.workers = [worker.remote(cfg, i, make_env, make_networks) for i in range(cfg.num_actors)]
         self.policy, self.obs_norm = policy, obs_norm
         self.restarts = 0
@@ -177,7 +178,8 @@ class RaySource:
         busy = ray.get([w.busy.remote() for w in self.workers])
         n = max(self.timing["iterations"], 1)
         return {"actor_restarts": self.restarts,
-                "actors": [{"index": i, "node_id": p["node_id"], "frames": f, "collect_sps": round(f / b, 1) if b else None}
+                "actors": [{"index": i, "node_id": p["node_id"], "frames": f,
+                            "collect_sps": round(f / b, 1) if b else None}
                            for i, (p, f, b) in enumerate(zip(self.places, self.actor_frames, busy))],
                 "broadcast_put_ms": round(1e3 * self.timing["put_s"] / n, 3),
                 "broadcast_fetch_ms": round(1e3 * self.timing["fetch_s"] / n, 3),

@@ -6,6 +6,7 @@ import json
 import os
 import signal
 import socket
+import subprocess
 import threading
 import time
 
@@ -19,7 +20,7 @@ from envs.running_stats import RunningMeanStd  # noqa: E402
 from recipes import distributed_ppo  # noqa: E402
 from recipes.common import ray_rollouts  # noqa: E402
 from recipes.common.ray_cluster import check_address  # noqa: E402
-from tests.conftest import run_main  # noqa: E402
+from tests.conftest import PYTHON, ROOT, run_main  # noqa: E402
 
 SMOKE = dict(num_actors=2, envs_per_actor=2, rollout_len=32, total_frames=1024, eval_every=512, eval_episodes=2,
              hidden=(16, 16), checkpoint_every=512, logger="none", quiet=True)
@@ -55,6 +56,8 @@ def test_options_are_checked():
     assert (book.total_frames, book.envs_per_actor, book.rollout_len) == (32_000_000, 1, 2048)  # 4M per actor
     with pytest.raises(ConfigError, match="--ray-address"):
         check_address("no-port-here")
+    with pytest.raises(ConfigError, match="--minibatch-size"):
+        distributed_ppo.Config(num_learners=3, minibatch_size=64).validate()
 
 
 def test_a_dead_cluster_address_is_one_line_and_exit_2(monkeypatch, capsys):
@@ -67,8 +70,10 @@ def test_a_dead_cluster_address_is_one_line_and_exit_2(monkeypatch, capsys):
     assert err.startswith("error: --ray-address") and "ray start --head" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_a_run_on_a_local_instance_writes_what_every_recipe_writes(local_ray, tmp_path):
-    s = distributed_ppo.train(distributed_ppo.Config(**SMOKE, run_dir=str(tmp_path / "run")))
+    """With two data-parallel learners (this process and a Ray actor) beside the two rollout actors."""
+    s = distributed_ppo.train(distributed_ppo.Config(**SMOKE, num_learners=2, run_dir=str(tmp_path / "run")))
     assert s["frames"] == 1024 and s["frames_per_actor"] == [512, 512]
     assert [f for f, _ in s["eval_history"]] == [512, 1024] and s["actor_restarts"] == 0
     assert len(s["actors"]) == 2 and all(a["collect_sps"] > 0 for a in s["actors"])
@@ -80,6 +85,7 @@ def test_a_run_on_a_local_instance_writes_what_every_recipe_writes(local_ray, tm
     assert cfg.num_actors == 2 and policy(env.reset())["action"].shape[0] == cfg.eval_episodes
 
 
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_observation_statistics_are_merged_from_every_actor(local_ray, tmp_path):
     """InvertedPendulum: the learner's statistics count every observation all actors saw (each actor's
     resets and steps), and each actor normalised with them."""
@@ -95,6 +101,7 @@ class Crash(Exception):
     pass
 
 
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path):
     """Actors' envs, their RNGs and the learner are checkpointed: a resumed run ends bit-identical."""
     calls = [0]
@@ -117,6 +124,7 @@ def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path):
         assert torch.equal(sa["loss"][k], sb["loss"][k]), k
 
 
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_an_actor_killed_with_sigkill_is_restarted_and_the_run_keeps_its_budget(local_ray, tmp_path, monkeypatch):
     sources = []
     init = ray_rollouts.RaySource.__init__
@@ -144,26 +152,32 @@ def test_an_actor_killed_with_sigkill_is_restarted_and_the_run_keeps_its_budget(
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["actor_restarts"] == s["actor_restarts"]
 
 
-def test_actors_run_on_both_nodes_of_a_two_node_cluster(tmp_path):
-    """A real cluster on this machine: a head node and a second node, one CPU each (Ray's own test utility)."""
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
+def test_the_command_line_joins_a_two_node_cluster_and_runs_actors_on_both_nodes(tmp_path):
+    """A real cluster on this machine: a head node and a second node, one CPU each (Ray's own test utility);
+    `python -m recipes.distributed_ppo --ray-address <head>` joins it and places one actor on each node."""
     from ray.cluster_utils import Cluster
 
-    if ray.is_initialized():
+    if ray.is_initialized():  # this test's process must not hold a session: the recipe's own process joins
         ray.shutdown()
     cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
     try:
         cluster.add_node(num_cpus=1)
         cluster.wait_for_nodes()
-        ray.init(address=cluster.address, log_to_driver=False, configure_logging=False)
-        s = distributed_ppo.train(distributed_ppo.Config(**{**SMOKE, "total_frames": 512, "eval_every": 512},
-                                                         run_dir=str(tmp_path / "run")))
+        run_dir = tmp_path / "run"
+        cmd = [PYTHON, "-m", "recipes.distributed_ppo", "--ray-address", cluster.address, "--num-actors", "2",
+               "--envs-per-actor", "2", "--total-frames", "512", "--eval-every", "512", "--eval-episodes", "2",
+               "--hidden", "16", "16", "--logger", "none", "--quiet", "--run-dir", str(run_dir)]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        s = json.loads((run_dir / "summary.json").read_text())
         assert s["frames"] == 512
         assert len({a["node_id"] for a in s["actors"]}) == 2  # one actor on each node
     finally:
-        ray.shutdown()
         cluster.shutdown()
 
 
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_two_data_parallel_learners_step_as_one_learner_on_the_whole_batch(local_ray):
     """Book 12.3: k = 2 learners, each on half of every minibatch, gradients all-reduced, end one update with the
     parameters of one learner on the whole batch (to 1e-6), and with each other's."""

@@ -1,4 +1,4 @@
-"""Learning checks (slow): a default run of each learning recipe of Parts II-III ends solved.
+"""Learning checks (slow): a default run of each learning recipe of Parts II-IV ends solved.
 
 What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 deterministic episodes of the
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
@@ -29,6 +29,7 @@ CASES = {
     ("actor_critic", "CartPole-v1"): {1: 500, 2: 485.0, 3: 456.5},
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000},
+    ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500},  # 2 Ray actors × 4 envs, a local instance
 }
 # Not solved yet (issue 9): actor-critic ends below 475 on seed 3, its seed in the rotation.
 NOT_YET = {("actor_critic", "CartPole-v1"): "actor-critic ends at 456.5 on seed 3 (issue 9: not yet solved)"}
