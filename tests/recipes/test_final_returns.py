@@ -18,18 +18,18 @@ from benchmarks.final_returns import threshold
 
 # (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {
-    ("linear_q", "CartPole-v1"): {0: 488.4},
+    ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5},
     ("linear_mc", "CartPole-v1"): {1: 481.4},
     ("dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("double_dqn", "CartPole-v1"): {3: 500},
-    ("prioritized_dqn", "CartPole-v1"): {4: 500},
-    ("dueling_dqn", "CartPole-v1"): {0: 500},
+    ("double_dqn", "CartPole-v1"): {1: 500, 2: 500, 3: 500},
+    ("prioritized_dqn", "CartPole-v1"): {1: 500, 2: 500, 4: 500},
+    ("dueling_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500},
     ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.9, 3: 500, 4: 478.1},
-    ("actor_critic", "CartPole-v1"): {1: 500, 2: 485.0, 3: 456.5},
+    ("actor_critic", "CartPole-v1"): {0: 482.0, 1: 500, 2: 485.0, 3: 456.5, 4: 464.5},
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000},
-    ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500},  # 2 Ray actors × 4 envs, a local instance
+    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000},
+    ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500},  # 2 Ray actors × 4 envs, a local instance
 }
 # Not solved yet (issue 9): actor-critic ends below 475 on seed 3, its seed in the rotation.
 NOT_YET = {("actor_critic", "CartPole-v1"): "actor-critic ends at 456.5 on seed 3 (issue 9: not yet solved)"}
