@@ -26,12 +26,23 @@ SMOKE = dict(num_actors=2, envs_per_actor=2, rollout_len=32, total_frames=1024, 
              hidden=(16, 16), checkpoint_every=512, logger="none", quiet=True)
 
 
-@pytest.fixture(scope="module")
-def local_ray():
-    """One local Ray instance for this module's tests (the recipe joins a session its caller owns)."""
+def start_local_ray() -> None:
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """One local Ray instance for this module's tests (the recipe joins a session its caller owns)."""
+    start_local_ray()
     yield
     ray.shutdown()
+
+
+@pytest.fixture
+def local_ray(ray_instance):
+    """The module's instance, started again if a test before this one shut Ray down (the cluster test does)."""
+    if not ray.is_initialized():
+        start_local_ray()
 
 
 def test_merged_statistics_equal_those_of_all_observations():
@@ -153,31 +164,6 @@ def test_an_actor_killed_with_sigkill_is_restarted_and_the_run_keeps_its_budget(
 
 
 @pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
-def test_the_command_line_joins_a_two_node_cluster_and_runs_actors_on_both_nodes(tmp_path):
-    """A real cluster on this machine: a head node and a second node, one CPU each (Ray's own test utility);
-    `python -m recipes.distributed_ppo --ray-address <head>` joins it and places one actor on each node."""
-    from ray.cluster_utils import Cluster
-
-    if ray.is_initialized():  # this test's process must not hold a session: the recipe's own process joins
-        ray.shutdown()
-    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
-    try:
-        cluster.add_node(num_cpus=1)
-        cluster.wait_for_nodes()
-        run_dir = tmp_path / "run"
-        cmd = [PYTHON, "-m", "recipes.distributed_ppo", "--ray-address", cluster.address, "--num-actors", "2",
-               "--envs-per-actor", "2", "--total-frames", "512", "--eval-every", "512", "--eval-episodes", "2",
-               "--hidden", "16", "16", "--logger", "none", "--quiet", "--run-dir", str(run_dir)]
-        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
-        assert done.returncode == 0, done.stderr[-2000:]
-        s = json.loads((run_dir / "summary.json").read_text())
-        assert s["frames"] == 512
-        assert len({a["node_id"] for a in s["actors"]}) == 2  # one actor on each node
-    finally:
-        cluster.shutdown()
-
-
-@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_two_data_parallel_learners_step_as_one_learner_on_the_whole_batch(local_ray):
     """Book 12.3: k = 2 learners, each on half of every minibatch, gradients all-reduced, end one update with the
     parameters of one learner on the whole batch (to 1e-6), and with each other's."""
@@ -211,3 +197,28 @@ def test_two_data_parallel_learners_step_as_one_learner_on_the_whole_batch(local
     for k in a:
         assert torch.allclose(a[k], b[k], atol=1e-6, rtol=0), k
         assert torch.allclose(b[k], replica[k], atol=1e-6, rtol=0), k
+
+
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
+def test_the_command_line_joins_a_two_node_cluster_and_runs_actors_on_both_nodes(tmp_path):
+    """A real cluster on this machine: a head node and a second node, one CPU each (Ray's own test utility);
+    `python -m recipes.distributed_ppo --ray-address <head>` joins it and places one actor on each node."""
+    from ray.cluster_utils import Cluster
+
+    if ray.is_initialized():  # the recipe's own process joins the cluster (this test is the file's last: the
+        ray.shutdown()  # module's local instance is done with)
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1, "include_dashboard": False})
+    try:
+        cluster.add_node(num_cpus=1)
+        cluster.wait_for_nodes()
+        run_dir = tmp_path / "run"
+        cmd = [PYTHON, "-m", "recipes.distributed_ppo", "--ray-address", cluster.address, "--num-actors", "2",
+               "--envs-per-actor", "2", "--total-frames", "512", "--eval-every", "512", "--eval-episodes", "2",
+               "--hidden", "16", "16", "--logger", "none", "--quiet", "--run-dir", str(run_dir)]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr[-2000:]
+        s = json.loads((run_dir / "summary.json").read_text())
+        assert s["frames"] == 512
+        assert len({a["node_id"] for a in s["actors"]}) == 2  # one actor on each node
+    finally:
+        cluster.shutdown()
