@@ -34,11 +34,9 @@ def average_gradients_across(params, world: int) -> None:
 
 
 def sharded_update(cfg, update, data, loss_module, optim, frames: int, *, seed: int, rank: int, world: int,
-                   base_lrs, check=None) -> dict:
-    """One learner's part of a data-parallel update: the lr for ``frames``, the minibatches drawn from ``seed``
-    (the same on every replica), this replica's shard of each."""
-    if cfg.lr_anneal:
-        anneal_lr(optim, base_lrs, frames, cfg.total_frames)
+                   check=None) -> dict:
+    """One learner's part of a data-parallel update: the minibatches drawn from ``seed`` (the same on every
+    replica), this replica's shard of each."""
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         return update(cfg, data, loss_module, optim, frames, check=check, shard=(rank, world))
@@ -66,8 +64,10 @@ class LearnerReplica:
         return self.loss_module.state_dict()
 
     def update(self, update, data, frames: int, seed: int) -> None:
+        if self.cfg.lr_anneal:  # rank 0's lr is set by the run loop; a replica sets its own the same way
+            anneal_lr(self.optim, self.base_lrs, frames, self.cfg.total_frames)
         sharded_update(self.cfg, update, data, self.loss_module, self.optim, frames, seed=seed, rank=self.rank,
-                       world=dist.get_world_size(), base_lrs=self.base_lrs)
+                       world=dist.get_world_size())
 
 
 def free_address() -> str:
@@ -107,7 +107,7 @@ class LearnerGroup:
         data_ref = ray.put(data)
         done = [r.update.remote(update, data_ref, frames, seed) for r in self.replicas]
         out = sharded_update(self.cfg, update, data, self.loss_module, self.optim, frames, seed=seed, rank=0,
-                             world=self.world, base_lrs=self.base_lrs, check=check)
+                             world=self.world, check=check)
         ray.get(done)
         return out
 

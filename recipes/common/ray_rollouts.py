@@ -147,9 +147,7 @@ class RaySource:
         self.timing["iterations"] += 1
         if self.obs_norm is not None:  # what every actor saw, merged into the learner's statistics
             for _, seen, _ in results:
-                part = RunningMeanStd(self.obs_norm.stats.mean.shape)
-                part.load_state_dict(seen)
-                self.obs_norm.stats.merge_from(part)
+                self.obs_norm.stats.merge(seen["count"], seen["mean"], seen["var"])
         self.timing["fetch_s"] += max(t["fetch_s"] for _, _, t in results)
         for i, (data, _, _) in enumerate(results):
             self.actor_frames[i] += data.numel()

@@ -190,8 +190,7 @@ def test_two_data_parallel_learners_step_as_one_learner_on_the_whole_batch(local
         group.close()
     torch.manual_seed(7)
     seed = int(torch.randint(2**31 - 1, ()))  # the minibatch seed the group drew
-    sharded_update(cfg, distributed_ppo.ppo.update, data.clone(), one, one_optim, 0, seed=seed, rank=0, world=1,
-                   base_lrs=[g["lr"] for g in one_optim.param_groups])
+    sharded_update(cfg, distributed_ppo.ppo.update, data.clone(), one, one_optim, 0, seed=seed, rank=0, world=1)
     a, b = one.state_dict(), two.state_dict()
     assert any(not torch.equal(a[k], initial[k]) for k in a)  # the update moved θ
     for k in a:
