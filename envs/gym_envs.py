@@ -23,11 +23,21 @@ from torchrl.envs import (CatFrames, Compose, DoubleToFloat, GymWrapper, RenameT
 from torchrl.envs.libs.gym import default_info_dict_reader
 from torchrl.data import Unbounded
 
+import envs.deep_sea  # noqa: F401  (registers DeepSea-v0)
 from envs.obs_norm import RunningObsNorm
 from envs.errors import ConfigError
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
 ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
+
+
+ALIASES = {"deep-sea": "DeepSea-v0"}  # this project's own envs by their short names
+SIZED = ("deep-sea", "DeepSea-v0")  # envs that take --size
+
+
+def gym_id(env_id: str) -> str:
+    """The gymnasium id behind a name (``deep-sea`` → ``DeepSea-v0``; others unchanged)."""
+    return ALIASES.get(env_id, env_id)
 
 
 def is_atari(env_id: str) -> bool:
@@ -51,16 +61,40 @@ class LifeLoss(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
-def _atari(env_id: str, sticky: float, render: bool) -> gym.Env:
+class RoomsVisited(gym.Wrapper):
+    """Montezuma's Revenge: ``info["rooms_visited"]``, the number of distinct rooms of this episode so far (the
+    room number is RAM byte 3, as the book reads it)."""
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        self._rooms = np.zeros(256, dtype=bool)  # an array, not a set: saved with the env's state at a checkpoint
+        return obs, self._visit(info)
+
+    def _visit(self, info: dict) -> dict:
+        self._rooms[self.unwrapped.ale.getRAM()[3]] = True
+        info["rooms_visited"] = int(self._rooms.sum())
+        return info
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return obs, reward, terminated, truncated, self._visit(info)
+
+
+def is_montezuma(env_id: str) -> bool:
+    return "MontezumaRevenge" in env_id
+
+
+def _atari(env_id: str, sticky: float, render: bool, noop_max: int = 30,
+           max_frames: int = ATARI_MAX_FRAMES) -> gym.Env:
     """Book preprocessing: 1-30 no-ops at reset, frame skip 4 with a max over the last two frames, 84×84 gray."""
     import ale_py
 
     gym.register_envs(ale_py)
-    env = gym.make(env_id, frameskip=1, repeat_action_probability=sticky, max_num_frames_per_episode=ATARI_MAX_FRAMES,
+    env = gym.make(env_id, frameskip=1, repeat_action_probability=sticky, max_num_frames_per_episode=max_frames,
                    render_mode="rgb_array" if render else None)
-    env = gym.wrappers.AtariPreprocessing(env, noop_max=30, frame_skip=ATARI_FRAME_SKIP, screen_size=84,
+    env = gym.wrappers.AtariPreprocessing(env, noop_max=noop_max, frame_skip=ATARI_FRAME_SKIP, screen_size=84,
                                           terminal_on_life_loss=False, grayscale_obs=True)
-    return LifeLoss(env)
+    return RoomsVisited(LifeLoss(env)) if is_montezuma(env_id) else LifeLoss(env)
 
 
 class ClipAction(Transform):
@@ -76,15 +110,15 @@ class ClipAction(Transform):
         return torch.maximum(torch.minimum(action, self.high), self.low)
 
 
-def check_env_id(env_id: str) -> gym.Env:
+def check_env_id(env_id: str, **env_kwargs) -> gym.Env:
     """Makes one env to inspect its spaces; an unknown id is a ConfigError naming the option."""
     try:
         if is_atari(env_id):
             return _atari(env_id, 0.0, False)
-        return gym.make(env_id)
+        return gym.make(gym_id(env_id), **env_kwargs)
     except (gym.error.Error, ModuleNotFoundError, ImportError) as e:
         raise ConfigError("env", env_id, f"not a gymnasium environment here ({type(e).__name__}: {e}); "
-                          "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, ALE/Pong-v5, ALE/Breakout-v5") from None
+                          "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, deep-sea, ALE/Pong-v5, ALE/Breakout-v5") from None
 
 
 def action_space(env_id: str) -> gym.Space:
@@ -115,7 +149,8 @@ def require_discrete(env_id: str, recipe: str) -> int:
 
 
 def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, sticky_actions: float = 0.0,
-             render: bool = False, obs_norm: bool = False) -> TransformedEnv:
+             render: bool = False, obs_norm: bool = False, env_kwargs: dict | None = None, noop_max: int = 30,
+             max_episode_frames: int = ATARI_MAX_FRAMES) -> TransformedEnv:
     """A batch of ``num_envs`` envs with ``episode_reward``; Atari gets the book's pipeline.
 
     Atari, ``train=True``: rewards clipped to ±1 for learning, ``life_lost`` as the learning terminal.
@@ -123,17 +158,21 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     ``obs_norm`` (book ch 10): observations normalised by running statistics, then clipped to ±10; the training
     env updates the statistics, an evaluation env (``train=False``) uses the training env's, frozen
     (``sync_obs_norm``). Continuous actions are clipped to the action space on their way into the env only, so
-    the policy's log-probabilities stay those of the actions it sampled.
+    the policy's log-probabilities stay those of the actions it sampled. ``env_kwargs`` go to ``gym.make``
+    (e.g. DeepSea's ``size``). Atari: ``noop_max`` random no-ops at reset, episodes cut at ``max_episode_frames``
+    emulator frames; Montezuma's Revenge also reports ``rooms_visited``.
     """
     atari = is_atari(env_id)
-    make_one = (lambda: _atari(env_id, sticky_actions, render)) if atari else (
-        lambda: gym.make(env_id, render_mode="rgb_array" if render else None))
+    make_one = (lambda: _atari(env_id, sticky_actions, render, noop_max, max_episode_frames)) if atari else (
+        lambda: gym.make(gym_id(env_id), render_mode="rgb_array" if render else None, **(env_kwargs or {})))
     vec = gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     base = GymWrapper(vec, device="cpu")
     transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
     if atari:
-        base.set_info_dict_reader(default_info_dict_reader(
-            ["life_lost"], spec={"life_lost": Unbounded(shape=(num_envs,), dtype=torch.bool)}))
+        info = {"life_lost": Unbounded(shape=(num_envs,), dtype=torch.bool)}
+        if is_montezuma(env_id):
+            info["rooms_visited"] = Unbounded(shape=(num_envs,), dtype=torch.int64)
+        base.set_info_dict_reader(default_info_dict_reader(list(info), spec=info))
         transforms += [
             RenameTransform(["observation"], ["pixels"], create_copy=False),
             UnsqueezeTransform(dim=-3, in_keys=["pixels"]),  # [84, 84] → [1, 84, 84]
@@ -196,7 +235,8 @@ def forget_last_step(env) -> None:
 # --- saving the envs' state mid-episode (exact resume without cutting episodes) --------------------------
 # Families whose whole state is plain attributes (numbers, arrays, numpy RNGs) of the env and its wrappers, plus
 # MuJoCo's qpos/qvel and the emulator state of ALE. Other envs (e.g. Box2D worlds) are restarted at a resume.
-_SAVABLE = ("gymnasium.envs.classic_control", "gymnasium.envs.toy_text", "gymnasium.envs.mujoco", "ale_py")
+_SAVABLE = ("gymnasium.envs.classic_control", "gymnasium.envs.toy_text", "gymnasium.envs.mujoco", "ale_py",
+            "envs.deep_sea")
 _PLAIN = (int, float, bool, type(None), np.ndarray, np.generic, np.random.Generator)
 _MJ_FIELDS = ("qpos", "qvel", "act", "ctrl", "qacc_warmstart")
 

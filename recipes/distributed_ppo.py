@@ -34,7 +34,7 @@ from recipes import ppo
 from recipes.common.collector_source import ReturnEvaluator
 from recipes.common.config import check_int, main
 from recipes.common.learning import Trainer, anneal_lr
-from recipes.common.on_policy import (make_env, make_eval_policy, make_networks, make_optimizer,
+from recipes.common.on_policy import (env_kwargs, make_env, make_eval_policy, make_networks, make_optimizer,
                                       require_action_space, uses_obs_norm)
 from recipes.common.ray_cluster import actor_options, ray_session
 from recipes.common.ray_learners import LearnerGroup
@@ -91,13 +91,15 @@ class Config(ppo.Config):
         super().validate()
 
 
-def make_actor_env(cfg: Config, index: int):
-    """Actor ``index``'s training envs (its own seeds; observation statistics from the learner)."""
+def make_actor_env(cfg: Config, index: int, **options):
+    """Actor ``index``'s training envs (its own seeds; observation statistics from the learner); ``options`` go to
+    make_gym_env."""
     return make_gym_env(cfg.env, num_envs=cfg.envs_per_actor, seed=actor_seed(cfg.seed, index),
-                        sticky_actions=cfg.sticky_actions, obs_norm=uses_obs_norm(cfg))
+                        **dict(sticky_actions=cfg.sticky_actions, obs_norm=uses_obs_norm(cfg),
+                               env_kwargs=env_kwargs(cfg)) | options)
 
 
-def learner_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_networks):
+def learner_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_networks, make_env=make_env):
     """The learner's evaluation envs, π_θ, V_w, loss and optimiser (a data-parallel replica builds the same)."""
     eval_env = make_env(cfg, train=False)  # the learner's envs: evaluation only (and the networks' specs)
     actor, value = make_networks(cfg, eval_env)  # π_θ(a|s), V_w(s)
@@ -105,28 +107,30 @@ def learner_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_netwo
     return eval_env, actor, value, loss_module, make_optimizer(cfg, loss_module, actor, value)
 
 
-def replica_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_networks):
-    return learner_parts(cfg, make_loss, make_networks)[3:]
+def replica_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_networks, make_env=make_env):
+    return learner_parts(cfg, make_loss, make_networks, make_env)[3:]
 
 
-def train(cfg: Config, *, make_loss=ppo.make_loss, update=ppo.update, make_actor_env=make_actor_env,
-          make_networks=make_networks) -> dict:
-    """Trains on Ray actors and returns the summary (with per-actor frames, nodes, restarts, broadcast cost)."""
+def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_loss, update=ppo.update,
+          make_actor_env=make_actor_env, make_networks=make_networks, make_env=make_env) -> dict:
+    """Trains on Ray actors and returns the summary (with per-actor frames, nodes, restarts, broadcast cost).
+    Another recipe on these actors (PPO+RND) passes its name, its update and its components."""
     cfg.validate()
-    require_action_space(cfg.env, "distributed_ppo")
+    require_action_space(cfg.env, recipe)
     seed_everything(cfg.seed)
-    eval_env, actor, value, loss_module, optim = learner_parts(cfg, make_loss, make_networks)
+    eval_env, actor, value, loss_module, optim = learner_parts(cfg, make_loss, make_networks, make_env)
     base_lrs = [group["lr"] for group in optim.param_groups]
     obs_norm = find_transform(eval_env, RunningObsNorm)  # frozen: holds the statistics merged from all actors
     scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
     evaluate = ReturnEvaluator(make_eval_policy(cfg, actor), eval_env, episodes=cfg.eval_episodes, seed=cfg.seed,
                                video=cfg.save_video)
 
-    with ray_session(cfg.ray_address, quiet=cfg.quiet), Trainer("distributed_ppo", cfg, evaluate=evaluate) as tr:
+    with ray_session(cfg.ray_address, quiet=cfg.quiet), Trainer(recipe, cfg, evaluate=evaluate) as tr:
         source = RaySource(cfg, make_actor_env, make_networks, policy=actor, obs_norm=obs_norm)
         learners = None
         if cfg.num_learners > 1:  # k − 1 more learners, each on 1/k of every minibatch
-            learners = LearnerGroup(cfg, partial(replica_parts, make_loss=make_loss, make_networks=make_networks),
+            learners = LearnerGroup(cfg, partial(replica_parts, make_loss=make_loss, make_networks=make_networks,
+                                                 make_env=make_env),
                                     loss_module, optim,
                                     actor_options=actor_options(cfg.num_actors + cfg.num_learners - 1))
         tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=obs_norm, reward_norm=scaler, source=source)

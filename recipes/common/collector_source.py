@@ -90,13 +90,18 @@ class CollectorSource:
         self.collector.shutdown()
 
 
+EPISODE_STATS = ("rooms_visited",)  # per-episode counters an env may report (Montezuma's Revenge), read at the end
+
+
 @torch.no_grad()
-def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None) -> list[float]:
+def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None,
+             stats: dict | None = None) -> list[float]:
     """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
 
     ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
     untouched (an ε > 0 evaluation policy and the env's seeding draw from a forked stream), so how
-    often a run evaluates never changes its training. ``video`` collects env 0's frames.
+    often a run evaluates never changes its training. ``video`` collects env 0's frames; ``stats`` gets the
+    episodes' final values of the EPISODE_STATS the env reports.
     """
     returns = torch.full((episodes,), float("nan"))
     finished = torch.zeros(episodes, dtype=torch.bool)
@@ -112,6 +117,10 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
             td, td_next = env.step_and_maybe_reset(policy(td))
             done = td["next", "done"].reshape(episodes) & ~finished
             returns[done] = td["next", "episode_reward"].reshape(episodes)[done]
+            for key in EPISODE_STATS if stats is not None else ():
+                if key in td["next"].keys():
+                    stats.setdefault(key, torch.full((episodes,), float("nan")))[done] = (
+                        td["next", key].reshape(episodes)[done].float())
             finished |= done
             td = td_next
     return returns.tolist()
@@ -130,10 +139,11 @@ class ReturnEvaluator:
     def __call__(self, k: int) -> dict:
         if self.before is not None:
             self.before()
-        frames = [] if self.video else None
+        frames, stats = [] if self.video else None, {}
         returns = evaluate(self.policy, self.env, self.episodes, seed=self.seed * 1_000_003 + 7_919 * (k + 1),
-                           video=frames)
+                           video=frames, stats=stats)
         out = {"return": float(np.mean(returns)), "return_min": min(returns), "return_max": max(returns)}
+        out.update({key: float(v.mean()) for key, v in stats.items()})  # e.g. rooms visited per episode
         if frames:
             out["video"] = frames
         return out

@@ -136,6 +136,7 @@ class Trainer:
         self.frames = 0
         self.updates = 0
         self.eval_history: list[tuple[int, float]] = []
+        self.eval_extras: list[tuple[int, dict]] = []
         self.train_returns: list[tuple[int, float]] = []
         self.wall_before = 0.0  # wall time spent before a resume
         self._next_eval = cfg.eval_every
@@ -163,7 +164,8 @@ class Trainer:
         state = {name: obj.state_dict() for name, obj in self.tracked.items()
                  if name != "buffer" or self.cfg.checkpoint_buffer}
         state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
-                            "train_returns": self.train_returns, "wall": self.wall_time_s, "rng": _rng_state()}
+                            "eval_extras": self.eval_extras, "train_returns": self.train_returns,
+                            "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
     def save_best(self, k: int, value: float) -> Path:
@@ -197,6 +199,7 @@ class Trainer:
             if name in state:
                 obj.load_state_dict(state[name])
         self.eval_history = [tuple(x) for x in t["eval_history"]]
+        self.eval_extras = [tuple(x) for x in t.get("eval_extras", [])]
         self.train_returns = [tuple(x) for x in t["train_returns"]]
         _set_rng_state(t["rng"])
         self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
@@ -251,6 +254,9 @@ class Trainer:
         if value > max((v for _, v in self.eval_history), default=-math.inf):
             self.save_best(k, value)
         self.eval_history.append((self.frames, value))
+        extra = {k: v for k, v in metrics.items() if k not in (self.metric, f"{self.metric}_min", f"{self.metric}_max")}
+        if extra:  # what an env reports beyond the return (e.g. rooms visited): in summary.json too
+            self.eval_extras.append((self.frames, extra))
         if video:
             path = write_video(self.dir / "videos" / f"eval_{self.frames:09d}.mp4", video, self.video_fps)
             if hasattr(self.run.logger, "log_video"):
@@ -299,11 +305,20 @@ class Trainer:
             best_eval_frames=max(self.eval_history, key=lambda fv: fv[1])[0] if evals else None,
             final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
-            **results)
+            **self._extra_summary(), **results)
         if evals:
             self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "
                            f"{self.frames} frames at {summary['sps']:.0f} frames/s")
         return summary
+
+    def _extra_summary(self) -> dict:
+        """final_eval_<k> and max_eval_<k> of every extra evaluation metric (none for most envs), and their history."""
+        if not self.eval_extras:
+            return {}
+        keys = self.eval_extras[-1][1]
+        return {**{f"final_eval_{k}": self.eval_extras[-1][1][k] for k in keys},
+                **{f"max_eval_{k}": max(m.get(k, -math.inf) for _, m in self.eval_extras) for k in keys},
+                "eval_extras_history": self.eval_extras}
 
     def plot(self) -> Path | None:
         if not self.eval_history:

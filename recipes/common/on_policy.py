@@ -22,7 +22,7 @@ import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.errors import ConfigError
-from envs.gym_envs import action_space, find_transform, is_atari, is_mujoco, make_gym_env, sync_obs_norm
+from envs.gym_envs import SIZED, action_space, find_transform, is_atari, is_mujoco, make_gym_env, sync_obs_norm
 from envs.obs_norm import RunningObsNorm
 from modules.episodes import EpisodeBatcher
 from modules.pg_losses import ReturnScaler
@@ -38,7 +38,9 @@ class PGConfig(LearningConfig):
     """Options of every policy-gradient recipe."""
 
     env: str = "CartPole-v1"
-    """gymnasium id: CartPole-v1, Acrobot-v1, a MuJoCo task (HalfCheetah-v5, InvertedPendulum-v5, Ant-v5, ...) or an ALE id"""
+    """gymnasium id: CartPole-v1, Acrobot-v1, a MuJoCo task (HalfCheetah-v5, InvertedPendulum-v5, Ant-v5, ...), an ALE id, or deep-sea (envs/deep_sea.py)"""
+    size: int | None = None
+    """grid size N of deep-sea (default 10); only deep-sea takes one"""
     preset: Literal["cpu", "book"] = "cpu"
     """cpu: settings that learn in minutes on a CPU; book: the book's settings for every option not given (listed below)"""
     gamma: float = 0.99
@@ -101,6 +103,10 @@ class PGConfig(LearningConfig):
                 raise ConfigError(name, getattr(self, name), "must be >= 0")
         if self.max_grad_norm is not None:
             check_positive(self, "max_grad_norm")
+        if self.size is not None:
+            check_int(self, "size", lo=2)
+            if self.env not in SIZED:
+                raise ConfigError("size", self.size, f"only {' / '.join(SIZED)} take a size; {self.env} does not")
         if not self.hidden or any(h < 1 for h in self.hidden):
             raise ConfigError("hidden", self.hidden, "must be one or more positive layer sizes, e.g. --hidden 64 64")
 
@@ -151,14 +157,19 @@ def require_action_space(env_id: str, recipe: str, *, continuous_only: bool = Fa
 
 
 # --- components: each is a one-line swap --------------------------------------------------------------
-def make_env(cfg: PGConfig, *, train: bool = True):
-    """The training envs (num_envs, batched) or the evaluation envs (eval_episodes; raw Atari scores)."""
-    obs_norm = uses_obs_norm(cfg)
+def env_kwargs(cfg: PGConfig) -> dict:
+    """What the env's constructor takes from the options (deep-sea's --size)."""
+    return {} if cfg.size is None else {"size": cfg.size}
+
+
+def make_env(cfg: PGConfig, *, train: bool = True, **options):
+    """The training envs (num_envs, batched) or the evaluation envs (eval_episodes; raw Atari scores);
+    ``options`` go to make_gym_env (e.g. the Atari episode rules of PPO+RND)."""
+    options = dict(sticky_actions=cfg.sticky_actions, obs_norm=uses_obs_norm(cfg), env_kwargs=env_kwargs(cfg)) | options
     if train:
-        return make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, sticky_actions=cfg.sticky_actions,
-                            obs_norm=obs_norm)
-    return make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, obs_norm=obs_norm,
-                        sticky_actions=cfg.sticky_actions, render=cfg.save_video)
+        return make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed, **options)
+    return make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, render=cfg.save_video,
+                        **options)
 
 
 def make_networks(cfg: PGConfig, env, *, critic: bool = True):
@@ -171,8 +182,8 @@ def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Opt
     separate networks (V_w at value_lr; π_θ and any other trainable module of the loss at lr)."""
     seen: set[int] = set()
 
-    def fresh(module) -> list:
-        params = [p for p in module.parameters() if id(p) not in seen] if module is not None else []
+    def fresh(module) -> list:  # (frozen parameters, e.g. RND's target network, are not optimised)
+        params = [p for p in module.parameters() if id(p) not in seen and p.requires_grad] if module is not None else []
         seen.update(id(p) for p in params)
         return params
 
@@ -250,13 +261,14 @@ def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimat
 
 
 def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage, episodes: bool = False,
-          critic: bool = True, continuous_only: bool = False, before_update=None, make_env=make_env,
+          critic: bool = True, continuous_only: bool = False, before_update=None, prepare=None, make_env=make_env,
           make_networks=make_networks, make_optimizer=make_optimizer, make_collector=make_collector) -> dict:
     """Trains and returns the summary.
 
     ``make_loss(cfg, actor, critic)`` builds the loss module; ``estimate(cfg, data, loss)`` writes ``advantage``
     (and ``value_target``) into a batch under no_grad; ``episodes`` gives batches of whole episodes (Monte
-    Carlo returns); ``critic=False``: no V_w; ``before_update(cfg, loss, frames)`` sets schedules (PPO's clip ε)."""
+    Carlo returns); ``critic=False``: no V_w; ``before_update(cfg, loss, frames)`` sets schedules (PPO's clip ε);
+    ``prepare(cfg, data, loss)`` adds what the update needs to each batch (PPO+RND: the intrinsic reward)."""
     cfg.validate()
     require_action_space(cfg.env, recipe, continuous_only=continuous_only)
     seed_everything(cfg.seed)
@@ -294,6 +306,8 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
                     continue
             if atari:
                 data["next", "end_of_life"] = data["next", "done"] | data["next", "life_lost"]
+            if prepare is not None:
+                prepare(cfg, data, loss_module)
             if before_update is not None:
                 before_update(cfg, loss_module, tr.frames)
             if cfg.lr_anneal:

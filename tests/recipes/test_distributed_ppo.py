@@ -199,6 +199,21 @@ def test_two_data_parallel_learners_step_as_one_learner_on_the_whole_batch(local
 
 
 @pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
+def test_ppo_rnd_learns_on_the_same_actors(local_ray, tmp_path):
+    """Chapter 13 on chapter 12's machinery: actors collect DeepSea rollouts, the learner adds r_int and updates."""
+    from recipes import ppo_rnd
+
+    cfg = ppo_rnd.Config(num_actors=2, envs_per_actor=2, size=6, rollout_len=8, minibatch_size=16, total_frames=256,
+                         eval_every=128, eval_episodes=2, checkpoint_every=128, logger="none", quiet=True,
+                         run_dir=str(tmp_path / "run"))
+    summary = ppo_rnd.train(cfg)
+    assert summary["recipe"] == "ppo_rnd" and summary["frames"] == 256 and len(summary["actors"]) == 2
+    assert summary["updates"] == 8 * 4 * 2  # 8 batches of 2 × 2 × 8 frames, 4 epochs of 2 minibatches
+    state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["state"]
+    assert state["loss"]["rnd.obs_stats.count"] > 256  # the learner's RND saw every actor's observations
+
+
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_the_command_line_joins_a_two_node_cluster_and_runs_actors_on_both_nodes(tmp_path):
     """A real cluster on this machine: a head node and a second node, one CPU each (Ray's own test utility);
     `python -m recipes.distributed_ppo --ray-address <head>` joins it and places one actor on each node."""
