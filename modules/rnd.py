@@ -120,7 +120,8 @@ class RNDReward(TensorDictModuleBase):
         r_int = e / torch.sqrt(var + 1e-8).to(e.dtype)
         td.set(self.out_keys[0], r_int.unsqueeze(-1))
         self.update_obs_stats(obs)  # after the rewards: a state is novel the first time it is seen
-        self.last_stats = {"intrinsic_reward": float(r_int.mean()), "prediction_error": float(e.mean())}
+        self.last_stats = {"intrinsic_reward": float(r_int.mean()), "intrinsic_return": float(returns.mean()),
+                           "prediction_error": float(e.mean())}
         return td
 
     def get_extra_state(self) -> dict:

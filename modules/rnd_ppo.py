@@ -129,4 +129,6 @@ class RNDPPOLoss(nn.Module):
             err = values.get(k) - td.get(f"value_target_{stream}")
             out.set(f"loss_value_{stream}", self.value_coef * err.pow(2).mean())
         out.set("loss_rnd", self.rnd.loss(td))  # trains f̂ towards f on the states of this minibatch
+        for k, v in self.rnd.last_stats.items():  # (logged with the losses: r_int of the current batch)
+            out.set(k, torch.tensor(v))
         return out

@@ -112,7 +112,7 @@ def replica_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_netwo
 
 
 def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_loss, update=ppo.update,
-          make_actor_env=make_actor_env, make_networks=make_networks, make_env=make_env) -> dict:
+          make_actor_env=make_actor_env, make_networks=make_networks, make_env=make_env, curves=()) -> dict:
     """Trains on Ray actors and returns the summary (with per-actor frames, nodes, restarts, broadcast cost).
     Another recipe on these actors (PPO+RND) passes its name, its update and its components."""
     cfg.validate()
@@ -125,7 +125,8 @@ def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_lo
     evaluate = ReturnEvaluator(make_eval_policy(cfg, actor), eval_env, episodes=cfg.eval_episodes, seed=cfg.seed,
                                video=cfg.save_video)
 
-    with ray_session(cfg.ray_address, quiet=cfg.quiet), Trainer(recipe, cfg, evaluate=evaluate) as tr:
+    with (ray_session(cfg.ray_address, quiet=cfg.quiet),
+          Trainer(recipe, cfg, evaluate=evaluate, curves=curves) as tr):
         source = RaySource(cfg, make_actor_env, make_networks, policy=actor, obs_norm=obs_norm)
         learners = None
         if cfg.num_learners > 1:  # k − 1 more learners, each on 1/k of every minibatch

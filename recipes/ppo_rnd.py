@@ -160,6 +160,11 @@ def estimate(cfg: Config, data, loss: RNDPPOLoss) -> None:
                          c_ext=cfg.c_ext, c_int=cfg.c_int)
 
 
+# drawn in training_curves.png (and logged, as every loss): what curiosity does over the run
+CURVES = ("train/intrinsic_reward", "train/intrinsic_return", "train/loss_rnd", "train/loss_value_int",
+          "train/loss_value_ext", "train/entropy")
+
+
 def update(cfg: Config, data, loss: RNDPPOLoss, optim, frames: int, *, check=None, shard=None) -> dict:
     """The learner's update on a batch from Ray actors: r_int, ε for ``frames``, then PPO's epochs on A_t."""
     add_intrinsic_reward(cfg, data, loss)
@@ -178,10 +183,10 @@ def train(cfg: Config, **components) -> dict:
     if cfg.num_actors:
         parts = dict(make_loss=make_loss, update=update, make_actor_env=make_actor_env, make_networks=make_networks,
                      make_env=make_env) | components
-        return distributed_ppo.train(cfg, recipe="ppo_rnd", **parts)
+        return distributed_ppo.train(cfg, recipe="ppo_rnd", curves=CURVES, **parts)
     parts = dict(make_loss=make_loss, estimate=estimate, before_update=ppo.set_clip, prepare=add_intrinsic_reward,
                  make_networks=make_networks, make_env=make_env) | components
-    return train_on_policy(cfg, recipe="ppo_rnd", **parts)
+    return train_on_policy(cfg, recipe="ppo_rnd", curves=CURVES, **parts)
 
 
 if __name__ == "__main__":

@@ -120,7 +120,8 @@ def _next_multiple(every: int, frames: int) -> int:
 class Trainer:
     """Run directory, logger, evaluation schedule, checkpoints/resume and the summary of a learning recipe."""
 
-    def __init__(self, recipe: str, cfg: LearningConfig, *, evaluate, metric: str = "return", video_fps: int = 30):
+    def __init__(self, recipe: str, cfg: LearningConfig, *, evaluate, metric: str = "return", video_fps: int = 30,
+                 curves: tuple[str, ...] = ()):
         cfg.validate()
         self.recipe, self.cfg = recipe, cfg
         self.evaluate, self.metric, self.video_fps = evaluate, metric, video_fps
@@ -137,6 +138,7 @@ class Trainer:
         self.updates = 0
         self.eval_history: list[tuple[int, float]] = []
         self.eval_extras: list[tuple[int, dict]] = []
+        self.curves: dict[str, list] = {k: [] for k in curves}  # logged metrics kept for training_curves.png
         self.train_returns: list[tuple[int, float]] = []
         self.wall_before = 0.0  # wall time spent before a resume
         self._next_eval = cfg.eval_every
@@ -164,7 +166,7 @@ class Trainer:
         state = {name: obj.state_dict() for name, obj in self.tracked.items()
                  if name != "buffer" or self.cfg.checkpoint_buffer}
         state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
-                            "eval_extras": self.eval_extras, "train_returns": self.train_returns,
+                            "eval_extras": self.eval_extras, "curves": self.curves, "train_returns": self.train_returns,
                             "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
@@ -200,6 +202,7 @@ class Trainer:
                 obj.load_state_dict(state[name])
         self.eval_history = [tuple(x) for x in t["eval_history"]]
         self.eval_extras = [tuple(x) for x in t.get("eval_extras", [])]
+        self.curves.update(t.get("curves", {}))
         self.train_returns = [tuple(x) for x in t["train_returns"]]
         _set_rng_state(t["rng"])
         self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
@@ -268,6 +271,9 @@ class Trainer:
         if self._last_log is None or self.frames - self._last_log >= 1000:
             self.run.log(metrics, step=self.frames)
             self._last_log = self.frames
+            for k, points in self.curves.items():
+                if k in metrics:
+                    points.append((self.frames, float(metrics[k])))
 
     def check_finite(self, loss: torch.Tensor, name: str = "loss") -> None:
         """Stops the run when ``loss`` is NaN or inf; checkpoint.pt still holds the last good state."""
@@ -343,6 +349,27 @@ class Trainer:
         ax.legend(fontsize=8)
         fig.tight_layout()
         path = self.dir / "learning_curve.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        self.plot_curves()
+        return path
+
+    def plot_curves(self) -> Path | None:
+        """training_curves.png: one panel per metric named in ``curves`` (e.g. RND's intrinsic reward)."""
+        shown = {k: v for k, v in self.curves.items() if v}
+        if not shown:
+            return None
+        from recipes.common.plots import plt
+
+        fig, axes = plt.subplots(len(shown), 1, figsize=(8, 2.4 * len(shown)), sharex=True, squeeze=False)
+        for ax, (name, points) in zip(axes[:, 0], shown.items()):
+            ax.plot(*zip(*points), color="C0")
+            ax.set_ylabel(name.removeprefix("train/"), fontsize=8)
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel("frames")
+        axes[0, 0].set_title(f"{self.recipe} on {self.cfg.env}, seed {self.cfg.seed}")
+        fig.tight_layout()
+        path = self.dir / "training_curves.png"
         fig.savefig(path, dpi=110)
         plt.close(fig)
         return path

@@ -261,14 +261,16 @@ def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimat
 
 
 def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage, episodes: bool = False,
-          critic: bool = True, continuous_only: bool = False, before_update=None, prepare=None, make_env=make_env,
+          critic: bool = True, continuous_only: bool = False, before_update=None, prepare=None, curves=(),
+          make_env=make_env,
           make_networks=make_networks, make_optimizer=make_optimizer, make_collector=make_collector) -> dict:
     """Trains and returns the summary.
 
     ``make_loss(cfg, actor, critic)`` builds the loss module; ``estimate(cfg, data, loss)`` writes ``advantage``
     (and ``value_target``) into a batch under no_grad; ``episodes`` gives batches of whole episodes (Monte
     Carlo returns); ``critic=False``: no V_w; ``before_update(cfg, loss, frames)`` sets schedules (PPO's clip ε);
-    ``prepare(cfg, data, loss)`` adds what the update needs to each batch (PPO+RND: the intrinsic reward)."""
+    ``prepare(cfg, data, loss)`` adds what the update needs to each batch (PPO+RND: the intrinsic reward);
+    ``curves``: logged metrics drawn in training_curves.png."""
     cfg.validate()
     require_action_space(cfg.env, recipe, continuous_only=continuous_only)
     seed_everything(cfg.seed)
@@ -287,7 +289,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video,
                                before=lambda: sync_obs_norm(env, eval_env))
 
-    with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
+    with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30, curves=curves) as tr:
         # an env restarted at a resume (one that cannot be saved) drops the unfinished episodes and returns
         source = make_collector(cfg, env, actor, on_restart=[p.clear for p in (batcher, scaler) if p is not None])
         tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler,

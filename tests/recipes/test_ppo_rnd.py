@@ -20,6 +20,7 @@ def test_runs_on_deep_sea_and_writes_its_outputs(quiet, tmp_path):
     on_disk, state = check_outputs(tmp_path / "run", summary, recipe="ppo_rnd", env="deep-sea", frames=256,
                                    evals=[128, 256])
     assert on_disk["updates"] == 8 * 4 * 2  # 8 batches × 4 epochs × (32 frames / 16)
+    assert (tmp_path / "run" / "training_curves.png").stat().st_size > 1000  # r_int, predictor loss, ...
     rnd = {k for k in state["loss"] if k.startswith("rnd.")}
     assert {"rnd.obs_stats.mean", "rnd.return_stats.var", "rnd._extra_state"} <= rnd  # all RND learns is saved
     assert any(k.startswith("rnd.predictor.") for k in rnd) and any(k.startswith("rnd.target.") for k in rnd)
@@ -83,3 +84,23 @@ def test_montezuma_preset_smoke_reports_rooms_visited(quiet, tmp_path):
     assert on_disk["frames"] == summary["frames"] == 128
     assert on_disk["final_eval_rooms_visited"] >= 1 and on_disk["max_eval_rooms_visited"] >= 1
     assert on_disk["eval_extras_history"][-1][0] == 128
+
+
+# The demonstration (measured: benchmarks/deep_sea.py, README chapter 13). DeepSea 16: PPO + RND's final evaluation
+# is optimal on every seed measured, first solved within 10-30k frames; plain PPO with its defaults never once
+# reaches the reward in 160k. The budget keeps a 2× margin over the slowest RND seed measured.
+DEMO_SIZE, DEMO_BUDGET = 16, 60_000
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_rnd_solves_deep_sea_where_plain_ppo_never_finds_the_reward(seed, tmp_path):
+    common = dict(env="deep-sea", size=DEMO_SIZE, seed=seed, total_frames=DEMO_BUDGET, eval_every=DEMO_BUDGET // 4,
+                  logger="none", quiet=True)
+    rnd = ppo_rnd.train(ppo_rnd.Config(**common, run_dir=str(tmp_path / "rnd")))
+    assert rnd["final_eval_return"] >= 0.9, rnd["eval_history"]  # the optimal path: 0.99
+    plain = ppo.train(ppo.Config(**common, run_dir=str(tmp_path / "ppo")))
+    train_returns = torch.load(tmp_path / "ppo" / "checkpoint.pt", weights_only=False)["state"]["trainer"][
+        "train_returns"]
+    assert max(r for _, r in train_returns) < 0.5  # no training episode ever reached the reward
+    assert plain["best_eval_return"] < 0.5
