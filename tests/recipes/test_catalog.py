@@ -4,6 +4,7 @@ import os
 import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -178,6 +179,8 @@ def test_dispatch_runs_a_real_recipe(tmp_path, monkeypatch, capsys):
     from recipes.__main__ import main
 
     monkeypatch.setattr("sys.argv", ["recipes"])
+    # runpy warns on stderr when the module was imported before (another test in this process may have)
+    monkeypatch.delitem(sys.modules, "recipes.value_iteration", raising=False)
     code = main(["value_iteration", "--quiet", "--logger", "none", "--run-dir", str(tmp_path / "vi")])
     out = capsys.readouterr()
     assert code == 0 and out.out == "" and out.err == ""
