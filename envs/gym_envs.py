@@ -118,7 +118,8 @@ def check_env_id(env_id: str, **env_kwargs) -> gym.Env:
         return gym.make(gym_id(env_id), **env_kwargs)
     except (gym.error.Error, ModuleNotFoundError, ImportError) as e:
         raise ConfigError("env", env_id, f"not a gymnasium environment here ({type(e).__name__}: {e}); "
-                          "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, deep-sea, ALE/Pong-v5, ALE/Breakout-v5") from None
+                          "try CartPole-v1, MountainCar-v0, Acrobot-v1, LunarLander-v3, deep-sea, ALE/Pong-v5, "
+                          "ALE/Breakout-v5") from None
 
 
 def action_space(env_id: str) -> gym.Space:

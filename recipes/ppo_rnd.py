@@ -35,9 +35,9 @@ from recipes.common.on_policy import train as train_on_policy
 BOOK_ENV = "ALE/MontezumaRevenge-v5"
 LOCAL_ENVS = 32  # --num-envs without Ray actors
 # The book's Montezuma's Revenge settings (its 32 actors × 128 steps; here num_envs envs in this process)
-BOOK_ATARI = dict(num_envs=32, rollout_len=128, minibatch_size=1024, epochs=4, lr=1e-4, value_lr=1e-4, gamma=0.999, gamma_int=0.99,
-                  gae_lambda=0.95, value_coef=0.5, entropy_coef=0.001, clip_epsilon=0.1, clip_epsilon_end=0.1,
-                  c_ext=2.0, c_int=1.0, normalize_advantage=False, sticky_actions=0.25, int_reward_norm="running",
+BOOK_ATARI = dict(num_envs=32, rollout_len=128, minibatch_size=1024, epochs=4, lr=1e-4, value_lr=1e-4, gamma=0.999,
+                  gamma_int=0.99, gae_lambda=0.95, value_coef=0.5, entropy_coef=0.001, clip_epsilon=0.1,
+                  clip_epsilon_end=0.1, c_ext=2.0, c_int=1.0, normalize_advantage=False, sticky_actions=0.25, int_reward_norm="running",
                   lr_anneal=False, max_grad_norm=None, total_frames=630_784_000 // 4, eval_every=1_000_000,
                   checkpoint_every=1_000_000)
 BOOK_VECTOR = {k: v for k, v in BOOK_ATARI.items() if k not in ("sticky_actions", "total_frames", "eval_every",
@@ -77,7 +77,7 @@ class Config(distributed_ppo.Config):
     clip_epsilon: float = 0.2
     clip_epsilon_end: float = 0.2
     lr_anneal: bool = False
-    total_frames: int = 200_000
+    total_frames: int = 100_000  # DeepSea 16 was first solved within 10-30k frames on every seed measured
     eval_every: int = 10_000
 
     PRESETS: ClassVar = {"book": {"Atari": BOOK_ATARI, "vector": BOOK_VECTOR}}
@@ -150,7 +150,7 @@ def make_loss(cfg: Config, actor, critic) -> RNDPPOLoss:
 def add_intrinsic_reward(cfg: Config, data, loss: RNDPPOLoss) -> None:
     """r_int for every step of the batch (the first batch also starts the observation statistics)."""
     if loss.rnd.obs_stats.count < 1:
-        loss.rnd.update_obs_stats(data["next", loss.rnd.in_keys[0][1]])
+        loss.rnd.update_obs_stats(data[loss.rnd.in_keys[0]])
     loss.rnd(data)
 
 

@@ -183,7 +183,9 @@ def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Opt
     seen: set[int] = set()
 
     def fresh(module) -> list:  # (frozen parameters, e.g. RND's target network, are not optimised)
-        params = [p for p in module.parameters() if id(p) not in seen and p.requires_grad] if module is not None else []
+        if module is None:
+            return []
+        params = [p for p in module.parameters() if id(p) not in seen and p.requires_grad]
         seen.update(id(p) for p in params)
         return params
 
