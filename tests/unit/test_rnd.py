@@ -146,3 +146,17 @@ def test_rnd_state_round_trips(norm):
     obs = TensorDict({("next", "observation"): torch.randn(2, 4, 3)}, [2, 4])
     torch.testing.assert_close(rnd(obs.clone())["next", "intrinsic_reward"],
                                copy(obs.clone())["next", "intrinsic_reward"])
+
+
+def test_rnd_composes_with_a_collector_as_its_postproc():
+    from torchrl.collectors import Collector
+
+    from envs.gym_envs import make_gym_env
+
+    env = make_gym_env("deep-sea", num_envs=2, seed=0, env_kwargs={"size": 5})
+    rnd = RNDReward(*rnd_mlp(25), obs_shape=(25,))
+    collector = Collector(env, None, frames_per_batch=20, total_frames=40, postproc=rnd)
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 2 and all(b["next", "intrinsic_reward"].shape == (2, 10, 1) for b in batches)
+    assert rnd.obs_stats.count > 40  # it saw both batches' next observations
