@@ -47,11 +47,12 @@ def evaluate_run(cfg: Config) -> dict:
     if cfg.seed < 0:
         raise ConfigError("seed", cfg.seed, "must be an integer >= 0")
     policy, env, _ = load_policy(cfg.run_dir, cfg.which, episodes=cfg.episodes, render=cfg.save_video)
-    frames = [] if cfg.save_video else None
-    returns = evaluate(policy, env, cfg.episodes, seed=cfg.seed, video=frames)
+    frames, stats = [] if cfg.save_video else None, {}
+    returns = evaluate(policy, env, cfg.episodes, seed=cfg.seed, video=frames, stats=stats)
     out = {"run_dir": cfg.run_dir, "recipe": json.loads((Path(cfg.run_dir) / "config.json").read_text())["recipe"],
            "which": cfg.which, "episodes": cfg.episodes, "seed": cfg.seed, "mean_return": sum(returns) / len(returns),
            "min_return": min(returns), "max_return": max(returns)}
+    out.update({f"mean_{k}": float(v.mean()) for k, v in stats.items()})  # e.g. Montezuma's rooms visited
     if frames:
         fps = 15 if "pixels" in env.observation_spec.keys() else 30
         name = f"evaluate_seed{cfg.seed}.mp4" if cfg.which == "last" else f"evaluate_best_seed{cfg.seed}.mp4"
@@ -70,7 +71,9 @@ def main() -> None:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
     print(f"{out['recipe']} ({out['which']} network) at {out['run_dir']}: mean return {out['mean_return']:.1f} over {out['episodes']} "
-          f"episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, seed {out['seed']})")
+          f"episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, seed {out['seed']})"
+          + "".join(f", {k.removeprefix('mean_').replace('_', ' ')} {v:.2f}" for k, v in out.items()
+                    if k.startswith("mean_") and k != "mean_return"))
     if "video" in out:
         print(f"wrote {out['video']}")
 

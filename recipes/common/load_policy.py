@@ -56,7 +56,7 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
         make_network = getattr(mod, "make_network", dqn.make_network)  # a variant's own Q-network, if it has one
         policy = dqn.make_actor(cfg, env, require_discrete(cfg.env, recipe), make_network)
     else:
-        env = on_policy.make_env(cfg, train=False)
+        env = getattr(mod, "make_env", on_policy.make_env)(cfg, train=False)  # (PPO+RND: its Atari episode rules)
         policy, _ = getattr(mod, "make_networks", on_policy.make_networks)(cfg, env)
         norm = find_transform(env, RunningObsNorm)
         if norm is not None and state.get("obs_norm") is not None:

@@ -84,6 +84,10 @@ def test_montezuma_preset_smoke_reports_rooms_visited(quiet, tmp_path):
     assert on_disk["frames"] == summary["frames"] == 128
     assert on_disk["final_eval_rooms_visited"] >= 1 and on_disk["max_eval_rooms_visited"] >= 1
     assert on_disk["eval_extras_history"][-1][0] == 128
+    from recipes.evaluate import Config as EvalConfig, evaluate_run
+
+    out = evaluate_run(EvalConfig(str(tmp_path / "run"), episodes=1))  # rebuilt with the book's episode rules
+    assert out["recipe"] == "ppo_rnd" and out["mean_rooms_visited"] >= 1
 
 
 # The demonstration (measured: benchmarks/deep_sea.py, README chapter 13). DeepSea 16: PPO + RND's final evaluation
