@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import statistics
 import time
 from pathlib import Path
 
@@ -54,8 +53,7 @@ def report(rows: list[dict]) -> str:
                 continue
             hit = [r["frames_to_solve"] for r in rs if r["frames_to_solve"] is not None]
             final_ok = sum(r["final_eval_return"] >= SOLVED for r in rs)
-            frames = (f"{statistics.median(hit):,.0f} [{fmt_range(hit)}]" if hit else "never") + (
-                f" ({len(hit)}/{len(rs)} seeds)" if 0 < len(hit) < len(rs) else "")
+            frames = fmt_range([r["frames_to_solve"] for r in rs], ",.0f") if hit else "never"
             finals = ", ".join(f"{r['final_eval_return']:.2f}" for r in rs)
             lines.append(f"| {size} | {method} | {final_ok}/{len(rs)} | {frames} | {finals} | {rs[0]['budget']:,} |")
     return "\n".join(lines)
@@ -68,16 +66,15 @@ def plot(rows: list[dict]) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for method, marker in zip(METHODS, "os^"):
+    for i, (method, marker) in enumerate(zip(METHODS, "os^")):
         rs = [r for r in rows if r["method"] == method]
-        if not rs:
-            continue
-        solved = [(r["size"], r["frames_to_solve"]) for r in rs if r["frames_to_solve"] is not None]
-        failed = [(r["size"], r["budget"]) for r in rs if r["frames_to_solve"] is None]
-        line = ax.scatter(*zip(*solved), marker=marker, label=method) if solved else None
+        dx = 0.4 * (i - 1)  # side by side at each N
+        solved = [(r["size"] + dx, r["frames_to_solve"]) for r in rs if r["frames_to_solve"] is not None]
+        failed = [(r["size"] + dx, r["budget"]) for r in rs if r["frames_to_solve"] is None]
+        if solved:
+            ax.scatter(*zip(*solved), marker=marker, color=f"C{i}", label=f"{method}: solved")
         if failed:
-            ax.scatter(*zip(*failed), marker="x", color=line.get_facecolor() if line else None,
-                       label=f"{method}: not solved (at budget)")
+            ax.scatter(*zip(*failed), marker="x", color=f"C{i}", label=f"{method}: not solved within the budget")
     ax.set(xlabel="DeepSea size N", ylabel="frames to solve (first eval ≥ 0.9)", yscale="log")
     ax.legend(fontsize=8)
     fig.tight_layout()

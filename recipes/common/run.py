@@ -40,7 +40,7 @@ class CSVLogger:
 
     def __init__(self, run_dir: Path):
         path = run_dir / "metrics.csv"
-        resumed = path.is_file()  # a resumed run appends to its metrics
+        resumed = path.is_file() and path.stat().st_size > 0  # a resumed run appends to its metrics
         self._f = open(path, "a", newline="")
         self._w = csv.writer(self._f)
         if not resumed:
@@ -49,6 +49,7 @@ class CSVLogger:
     def log(self, metrics: dict, step: int) -> None:
         for k, v in metrics.items():
             self._w.writerow([step, k, v])
+        self._f.flush()  # a run killed (not crashed) keeps what it logged
 
     def close(self) -> None:
         self._f.close()
