@@ -77,13 +77,14 @@ def test_book_preset_is_montezuma_with_the_book_settings():
 
 
 def test_montezuma_preset_smoke_reports_rooms_visited(quiet, tmp_path):
-    cfg = ppo_rnd.Config(preset="book", num_envs=2, rollout_len=32, minibatch_size=32, total_frames=128,
-                         eval_every=128, eval_episodes=1, **quiet)
+    """1,024 agent steps = 4,096 emulator frames of the real game with the book's settings (smaller batches)."""
+    cfg = ppo_rnd.Config(preset="book", num_envs=4, rollout_len=64, minibatch_size=128, total_frames=1024,
+                         eval_every=1024, eval_episodes=1, **quiet)
     summary = ppo_rnd.train(cfg)
     on_disk = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert on_disk["frames"] == summary["frames"] == 128
+    assert on_disk["frames"] == summary["frames"] == 1024
     assert on_disk["final_eval_rooms_visited"] >= 1 and on_disk["max_eval_rooms_visited"] >= 1
-    assert on_disk["eval_extras_history"][-1][0] == 128
+    assert on_disk["eval_extras_history"][-1][0] == 1024
     from recipes.evaluate import Config as EvalConfig, evaluate_run
 
     out = evaluate_run(EvalConfig(str(tmp_path / "run"), episodes=1))  # rebuilt with the book's episode rules
