@@ -26,7 +26,8 @@ from envs.running_stats import RunningMeanStd
 REWARD_NORMS = ("running", "batch")
 
 
-def _orthogonal(module: nn.Module, gain: float = 2 ** 0.5) -> nn.Module:
+def orthogonal_all(module: nn.Module, gain: float = 2 ** 0.5) -> nn.Module:
+    """Orthogonal weights (``gain``) and zero biases for every linear and conv layer of ``module``."""
     for m in module.modules():
         if isinstance(m, (nn.Linear, nn.Conv2d)):
             nn.init.orthogonal_(m.weight, gain=gain)
@@ -39,7 +40,7 @@ def rnd_mlp(in_features: int, hidden: int = 64, embed: int = 64) -> tuple[nn.Mod
     target = nn.Sequential(nn.Linear(in_features, hidden), nn.ReLU(), nn.Linear(hidden, embed))
     predictor = nn.Sequential(nn.Linear(in_features, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(),
                               nn.Linear(hidden, embed))
-    return _orthogonal(target), _orthogonal(predictor)
+    return orthogonal_all(target), orthogonal_all(predictor)
 
 
 def _rnd_convs() -> nn.Sequential:
@@ -53,7 +54,7 @@ def rnd_cnn(embed: int = 512) -> tuple[nn.Module, nn.Module]:
     target = nn.Sequential(_rnd_convs(), nn.Linear(3136, embed))
     predictor = nn.Sequential(_rnd_convs(), nn.Linear(3136, 512), nn.ReLU(), nn.Linear(512, 512), nn.ReLU(),
                               nn.Linear(512, embed))
-    return _orthogonal(target), _orthogonal(predictor)
+    return orthogonal_all(target), orthogonal_all(predictor)
 
 
 class RNDReward(TensorDictModuleBase):

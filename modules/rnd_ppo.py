@@ -25,7 +25,7 @@ from torchrl.objectives.value.functional import generalized_advantage_estimate a
 
 from modules.networks import Scale255
 from modules.policies import _actor, _head, _orthogonal
-from modules.rnd import RNDReward
+from modules.rnd import RNDReward, orthogonal_all
 
 VALUE_KEYS = ("state_value_ext", "state_value_int")
 
@@ -36,9 +36,7 @@ class TwoHeads(nn.Module):
     def __init__(self, torso: nn.Module | None, width: int):
         super().__init__()
         self.torso = torso if torso is not None else nn.Identity()
-        self.head = nn.Linear(width, 2)
-        nn.init.orthogonal_(self.head.weight, gain=1.0)
-        nn.init.zeros_(self.head.bias)
+        self.head = _orthogonal(nn.Linear(width, 2), 1.0)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         v = self.head(self.torso(x))
@@ -78,11 +76,7 @@ def book_atari_torso() -> nn.Module:
     net = nn.Sequential(Scale255(), nn.Conv2d(4, 32, 8, 4), nn.ReLU(), nn.Conv2d(32, 64, 4, 2), nn.ReLU(),
                         nn.Conv2d(64, 64, 3, 1), nn.ReLU(), nn.Flatten(), nn.Linear(3136, 256), nn.ReLU(),
                         nn.Linear(256, 448), nn.ReLU())
-    for m in net.modules():
-        if isinstance(m, (nn.Linear, nn.Conv2d)):
-            nn.init.orthogonal_(m.weight, gain=2 ** 0.5)
-            nn.init.zeros_(m.bias)
-    return Frames(net)
+    return Frames(orthogonal_all(net))
 
 
 def book_atari_actor_critic(env):
