@@ -6,6 +6,17 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 PYTHON="${PYTHON:-python3.11}"
 command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
+# GNU Go (chapter 14's reference opponent, Debian package gnugo): installed as root when apt-get is there;
+# otherwise the tests that need it are skipped and say why.
+if ! command -v gnugo >/dev/null 2>&1 && [ ! -x /usr/games/gnugo ]; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then
+    echo "setup: installing GNU Go (apt-get install -y gnugo) ..." >&2
+    (apt-get install -y -qq gnugo >/dev/null 2>&1 || (apt-get update -qq && apt-get install -y -qq gnugo >/dev/null 2>&1)) \
+      || echo "setup: could not install gnugo; the GNU Go tests will be skipped" >&2
+  else
+    echo "setup: GNU Go is missing (as root: apt-get install -y gnugo); the GNU Go tests will be skipped" >&2
+  fi
+fi
 stamp=".venv/.installed"
 want="$(cat requirements.lock pyproject.toml | sha256sum | cut -d' ' -f1)"
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then

@@ -1,0 +1,193 @@
+"""Go on an N×N board (book 14.4: 9×9, komi 7.5), batched over games, with Tromp-Taylor area scoring.
+
+    g = Go(num_games=64, size=9, komi=7.5, ko="positional")   # ko="simple": the book's rule
+    g.step(actions)                # r·N + c, or N² to pass
+    g.legal_mask(), g.to_play, g.done, g.winner, g.score(), g.observation()
+
+Rules: captures; suicide is illegal; ko by positional superko (no move may recreate an earlier board position) or,
+with ``ko="simple"``, the basic ko rule only (no immediate recapture of a single stone), as the book's code; two
+passes in a row, or N²·2 moves, end the game, scored by area (stones + empty regions reaching only one colour, no
+dead-stone removal) with komi to white. Resigning is ``resign(games)``.
+
+Everything is array code over the batch: groups are labelled by min-label propagation with pointer jumping,
+liberties counted per label, and board positions are Zobrist hashes (one 64-bit key per point and colour).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.board.base import BLACK, BatchedBoard
+
+KO_RULES = ("positional", "simple")
+OFF = 2  # the colour of the off-board sentinel point
+
+
+def neighbour_table(size: int) -> np.ndarray:
+    """(N², 4) indices of each point's neighbours; off-board neighbours point at the sentinel index N²."""
+    P = size * size
+    nbr = np.full((P, 4), P, np.int64)
+    for p in range(P):
+        r, c = divmod(p, size)
+        for i, (dr, dc) in enumerate(((-1, 0), (1, 0), (0, -1), (0, 1))):
+            if 0 <= r + dr < size and 0 <= c + dc < size:
+                nbr[p, i] = (r + dr) * size + c + dc
+    return nbr
+
+
+class Go(BatchedBoard):
+    game = "go"
+    FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash")
+
+    def __init__(self, num_games: int = 1, size: int = 9, komi: float = 7.5, ko: str = "positional",
+                 max_moves: int | None = None):
+        if ko not in KO_RULES:
+            raise ValueError(f"ko must be one of {', '.join(KO_RULES)}; got {ko!r}")
+        self.komi, self.ko_rule = float(komi), ko
+        self.num_actions = size * size + 1
+        self.pass_action = size * size
+        self.max_moves = 2 * size * size if max_moves is None else int(max_moves)  # the book's limit: N²·2
+        self.nbr = neighbour_table(size)
+        rng = np.random.default_rng(20231)  # fixed: the same position has the same hash in every process
+        self.zobrist = rng.integers(1, 2**63, size=(3, size * size), dtype=np.int64).view(np.uint64)  # [colour]
+        super().__init__(num_games, size)
+
+    def reset(self) -> "Go":
+        super().reset()
+        B = self.num_games
+        self.ko = np.full(B, -1, np.int64)  # the point a simple-ko recapture may not take, or −1
+        self.passes = np.zeros(B, np.int8)  # consecutive passes
+        self.hash = np.zeros(B, np.uint64)  # Zobrist hash of the current board (0: empty)
+        self.hashes = np.zeros((B, self.max_moves + 1), np.uint64)  # every board so far (unused entries 0)
+        return self
+
+    # --- groups and liberties ---------------------------------------------------------------------------------
+    def _extended(self, board: np.ndarray) -> np.ndarray:
+        return np.concatenate([board, np.full((len(board), 1), OFF, np.int8)], axis=1)
+
+    def groups(self, board: np.ndarray | None = None):
+        """Labels and liberties of every group. Returns (ext, label, libs_at): ext (B, N²+1) the board with the
+        sentinel, label (B, N²+1) the smallest point index of each stone's group (N² for empty and sentinel),
+        libs_at (B, N²+1) the liberty count of the group each stone belongs to (0 elsewhere)."""
+        board = self.board if board is None else board
+        B, P = board.shape
+        ext = self._extended(board)
+        stone = (ext == 1) | (ext == -1)
+        ncol = ext[:, self.nbr]  # (B, P, 4)
+        same = (ncol == board[:, :, None]) & stone[:, :P, None]
+        label = np.where(stone, np.arange(P + 1), P)
+        rows = np.arange(B)[:, None]
+        while True:  # min-label propagation, then pointer jumping (label[label[p]] ≤ label[p], same group)
+            nl = np.where(same, label[:, self.nbr], P).min(-1)
+            new = np.concatenate([np.minimum(label[:, :P], nl), np.full((B, 1), P)], axis=1)
+            new = new[rows, new]
+            if np.array_equal(new, label):
+                break
+            label = new
+        # liberties: distinct (group, empty point) pairs over the 4 neighbours of every empty point
+        adjacent = np.zeros((B, P + 1, P), bool)
+        empty_pt = ext[:, :P] == 0
+        nb_label = label[:, self.nbr]  # (B, P, 4)
+        b_idx, p_idx, _ = np.nonzero(empty_pt[:, :, None] & (nb_label < P))
+        adjacent[b_idx, nb_label[empty_pt[:, :, None] & (nb_label < P)], p_idx] = True
+        libs = adjacent.sum(-1)  # (B, P+1) by label; label P (no group) counts nothing useful
+        libs_at = np.where(stone, libs[rows, label], 0)
+        return ext, label, libs_at
+
+    # --- rules ------------------------------------------------------------------------------------------------
+    def legal_mask(self) -> np.ndarray:
+        """(B, N²+1) bool: legal points (empty, not suicide, not a ko violation) and pass; all False once over."""
+        B, P = self.board.shape
+        ext, label, libs_at = self.groups()
+        c = self.to_play[:, None, None]
+        ncol, nlibs, nlab = ext[:, self.nbr], libs_at[:, self.nbr], label[:, self.nbr]
+        captures = (ncol == -c) & (nlibs == 1)
+        legal = (self.board == 0) & (
+            (ncol == 0).any(-1) | ((ncol == c) & (nlibs >= 2)).any(-1) | captures.any(-1))
+        rows = np.arange(B)
+        has_ko = self.ko >= 0
+        legal[rows[has_ko], self.ko[has_ko]] = False
+        if self.ko_rule == "positional":
+            legal &= ~self._repeats(ext, label, captures, nlab)
+        mask = np.concatenate([legal, np.ones((B, 1), bool)], axis=1)
+        mask[self.done] = False
+        return mask
+
+    def _repeats(self, ext, label, captures, nlab) -> np.ndarray:
+        """(B, N²) bool: a stone at the point would recreate an earlier board (positional superko)."""
+        B, P = self.board.shape
+        rows = np.arange(B)[:, None]
+        colour_idx = np.where(ext[:, :P] == 1, 0, 1)
+        stone_key = np.where(ext[:, :P] != 0, self.zobrist[colour_idx, np.arange(P)], np.uint64(0))
+        group_key = np.zeros((B, P + 1), np.uint64)  # XOR of the keys of each group's stones
+        np.bitwise_xor.at(group_key, (np.broadcast_to(rows, (B, P)), label[:, :P]), stone_key)
+        new_hash = self.hash[:, None] ^ self.zobrist[np.where(self.to_play == BLACK, 0, 1)[:, None], np.arange(P)]
+        for d in range(4):  # remove each distinct captured neighbour group once
+            fresh = captures[:, :, d].copy()
+            for e in range(d):
+                fresh &= ~(captures[:, :, e] & (nlab[:, :, e] == nlab[:, :, d]))
+            new_hash ^= np.where(fresh, group_key[rows, nlab[:, :, d]], np.uint64(0))
+        return (new_hash[:, :, None] == self.hashes[:, None, :]).any(-1)
+
+    def _play(self, games: np.ndarray, actions: np.ndarray) -> None:
+        P = self.num_points
+        colour = self.to_play[games]
+        is_pass = actions == P
+        self.passes[games] = np.where(is_pass, self.passes[games] + 1, 0)
+        self.ko[games] = -1
+        stones, points = games[~is_pass], actions[~is_pass]
+        if len(stones):
+            c = colour[~is_pass]
+            board = self.board[stones]
+            ext, label, libs_at = self.groups(board)
+            rows = np.arange(len(stones))
+            nb = self.nbr[points]  # (L, 4)
+            ncol, nlibs, nlab = ext[rows[:, None], nb], libs_at[rows[:, None], nb], label[rows[:, None], nb]
+            cap_label = np.where((ncol == -c[:, None]) & (nlibs == 1), nlab, P + 1)  # P+1 matches no point
+            captured = (label[:, :P, None] == cap_label[:, None, :]).any(-1)
+            board[captured] = 0
+            board[rows, points] = c
+            self.board[stones] = board
+            key_colour = np.where(c == BLACK, 0, 1)
+            removed_key = np.where(captured, self.zobrist[(1 - key_colour)[:, None], np.arange(P)], np.uint64(0))
+            self.hash[stones] ^= self.zobrist[key_colour, points] ^ np.bitwise_xor.reduce(removed_key, axis=1)
+            single = (captured.sum(1) == 1) & ~(ncol == c[:, None]).any(1) & ~(ncol == 0).any(1)
+            self.ko[stones] = np.where(single, captured.argmax(1), -1)  # simple ko: the lone stone just taken
+        self.hashes[games, self.move_count[games] + 1] = self.hash[games]
+        end = (self.passes[games] >= 2) | (self.move_count[games] + 1 >= self.max_moves)
+        if end.any():
+            ended = games[end]
+            self.done[ended] = True
+            self.winner[ended] = np.sign(self.score(ended)).astype(np.int8)
+
+    # --- scoring ----------------------------------------------------------------------------------------------
+    def score(self, games=None) -> np.ndarray:
+        """Tromp-Taylor area score, black minus white minus komi, for ``games`` (default all)."""
+        board = self.board if games is None else self.board[games]
+        ext = self._extended(board)
+        empty = ext[:, : self.num_points] == 0
+        area = {}
+        for colour in (1, -1):
+            reach = np.zeros_like(ext, dtype=bool)
+            reach[:, : self.num_points] = empty & (ext[:, self.nbr] == colour).any(-1)
+            while True:  # spread through empty points
+                grown = reach.copy()
+                grown[:, : self.num_points] |= empty & reach[:, self.nbr].any(-1)
+                if np.array_equal(grown, reach):
+                    break
+                reach = grown
+            area[colour] = reach[:, : self.num_points]
+        black = (board == 1).sum(1) + (area[1] & ~area[-1]).sum(1)
+        white = (board == -1).sum(1) + (area[-1] & ~area[1]).sum(1)
+        return black - white - self.komi
+
+    def result_string(self, game: int = 0) -> str:
+        if not self.done[game]:
+            return ""
+        if self.passes[game] >= 2 or self.move_count[game] >= self.max_moves:
+            s = float(self.score([game])[0])
+            return "0" if s == 0 else f"{'B' if s > 0 else 'W'}+{abs(s):g}"
+        return super().result_string(game)
+
+    def _sgf_rules(self) -> str:
+        return f"KM[{self.komi:g}]RU[Chinese]"

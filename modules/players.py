@@ -1,0 +1,48 @@
+"""Players for batched board games and a match between two of them (recipes.mcts, GTP, AlphaZero evaluation).
+
+A player is a function ``act(game, rng) -> (B,) actions`` for the games of a batch that are still going on
+(entries of finished games are ignored).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from envs.board.base import BLACK, WHITE, BatchedBoard
+from modules import mcts
+
+
+def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random legal move (pass in Go only when nothing else is legal)."""
+    legal = game.legal_mask()
+    if game.game == "go":
+        legal[:, -1] &= ~legal[:, :-1].any(-1)
+    return np.where(legal, rng.random(legal.shape), -1.0).argmax(-1)
+
+
+def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, temperature: float = 0.0,
+                dirichlet=None, select=None):
+    """Searches every game of the batch at once (one tree each) and plays π ∝ N^(1/τ) (τ 0: most visited)."""
+
+    def act(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
+        tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1)
+        mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, select=select,
+                    rng=rng)
+        return mcts.select_actions(tree, temperature, rng)
+
+    return act
+
+
+def play_match(game: BatchedBoard, black, white, rng: np.random.Generator, progress=None) -> np.ndarray:
+    """Plays every game of ``game`` (a fresh batch) to its end; returns the winners (+1 black, −1 white, 0 draw)."""
+    while not game.done.all():
+        live = ~game.done
+        actions = np.zeros(game.num_games, np.int64)
+        for colour, act in ((BLACK, black), (WHITE, white)):
+            games = np.flatnonzero(live & (game.to_play == colour))
+            if len(games):
+                actions[games] = act(game.take(games), rng)
+        game.step(actions, where=live)
+        if progress is not None:
+            progress(game)
+    return game.winner.copy()

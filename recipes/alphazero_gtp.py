@@ -1,0 +1,114 @@
+"""Chapter 14: a GTP v2 engine for Go, searching with MCTS (and a trained network when given one).
+
+    python -m recipes.alphazero_gtp                                   # uniform prior, zero value: search alone
+    python -m recipes.alphazero_gtp --checkpoint net.pt --num-simulations 400
+    gogui -program "python -m recipes.alphazero_gtp"                  # play it in GoGui
+    python -m recipes.gtp_referee --white "gnugo --mode gtp --chinese-rules --level 1"   # against GNU Go
+
+It reads GTP commands on stdin and writes only GTP responses on stdout (logs go to stderr). Commands:
+protocol_version, name, version, known_command, list_commands, boardsize, clear_board, komi, play, genmove, undo,
+showboard, final_score, quit. A malformed or illegal command is answered "? reason" and the engine goes on.
+
+genmove runs --num-simulations simulations of PUCT search (modules/mcts.py, the book's constants) and plays the
+most visited move. The engine passes when the opponent has just passed and it leads on the area count, or when
+nothing else is legal; without a network it never chooses a pass otherwise (a uniform search cannot judge one).
+With a network it resigns when the search's value drops below --resign-threshold after move 20.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar, Literal
+
+from envs.errors import ConfigError
+from recipes.common.config import check_int, main
+
+
+@dataclass
+class Config:
+    PRESETS: ClassVar = {}
+
+    checkpoint: str = ""
+    """a network to search with: a file saved by torch.save holding {"network": state_dict} (the book's .ckpt
+    layout) or a bare state_dict, or a run directory holding checkpoint.pt; empty: uniform prior, value 0"""
+    num_simulations: int = 200
+    """MCTS simulations per genmove (the book: 200 for Go in self-play, 400 in its play scripts)"""
+    board_size: int = 9
+    """the board size until a boardsize command changes it"""
+    komi: float = 7.5
+    """komi until a komi command changes it"""
+    ko: Literal["positional", "simple"] = "positional"
+    """ko rule: positional superko, or simple (the book's rule: no immediate single-stone retake)"""
+    leaves_per_round: int = 8
+    """leaves evaluated per network call, kept apart by virtual loss (the book: 8)"""
+    resign_threshold: float = -0.9
+    """with a network: resign when the root value is below this (−1 never resigns)"""
+    seed: int = 0
+    """random seed (breaks ties between equally visited moves)"""
+    device: str = "cpu"
+    """where the network runs: cpu, cuda, or cuda:N"""
+
+    def validate(self) -> None:
+        check_int(self, "num_simulations")
+        check_int(self, "leaves_per_round")
+        check_int(self, "seed", lo=0)
+        if not 2 <= self.board_size <= 25:
+            raise ConfigError("board_size", self.board_size, "must be an integer in 2..25")
+        if not -1.0 <= self.resign_threshold <= 1.0:
+            raise ConfigError("resign_threshold", self.resign_threshold, "must be in [-1, 1]")
+
+
+def load_network(checkpoint: str, board_size: int, device: str = "cpu"):
+    """The AlphaZeroNet of a checkpoint file or run directory; ConfigError (naming --checkpoint) if unreadable."""
+    import torch
+
+    from modules.az_network import AlphaZeroNet
+
+    path = Path(checkpoint)
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.is_file():
+        raise ConfigError("checkpoint", checkpoint, "no such file (give a .pt/.ckpt file or a run directory)")
+    try:
+        saved = torch.load(path, map_location="cpu", weights_only=True)
+        state = saved.get("network", saved) if isinstance(saved, dict) else None
+        net = AlphaZeroNet.from_state_dict(state, board_size)
+    except Exception as e:  # a truncated file, another format, or a network of another shape
+        raise ConfigError("checkpoint", checkpoint, f"not a network of the book's layout ({type(e).__name__}: "
+                                                    f"{str(e).splitlines()[0][:120]})") from None
+    return net.to(device)
+
+
+def serve(cfg: Config, stdin=None, stdout=None) -> None:
+    """Answers GTP on ``stdin`` until quit or end of input."""
+    from modules import mcts
+    from modules.gtp import GTPEngine
+
+    cfg.validate()
+    evaluate, has_network = mcts.uniform_evaluator, False
+    if cfg.checkpoint:
+        from modules.az_network import network_evaluator
+
+        evaluate, has_network = network_evaluator(load_network(cfg.checkpoint, cfg.board_size, cfg.device),
+                                                  cfg.device), True
+    engine = GTPEngine(evaluate, cfg.num_simulations, board_size=cfg.board_size, komi=cfg.komi, ko=cfg.ko,
+                       leaves_per_round=cfg.leaves_per_round, has_network=has_network,
+                       resign_threshold=cfg.resign_threshold, seed=cfg.seed)
+    stdin = sys.stdin if stdin is None else stdin
+    stdout = GTP_OUT if stdout is None else stdout
+    for line in stdin:
+        response = engine.handle(line)
+        if response is not None:
+            stdout.write(response)
+            stdout.flush()
+        if engine.quit:
+            break
+
+
+GTP_OUT = sys.stdout  # the real stdout; while serving, anything else printed goes to stderr
+
+if __name__ == "__main__":
+    sys.stdout = sys.stderr  # only GTP may reach the controller's pipe
+    main(Config, serve, description=__doc__)
