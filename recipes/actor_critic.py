@@ -1,6 +1,6 @@
 """Chapters 9.5-9.6: advantage actor-critic, with an optional entropy bonus.
 
-    python -m recipes.actor_critic                         # CartPole-v1, CPU settings (about a minute)
+    python -m recipes.actor_critic                         # CartPole-v1, CPU settings (about 7 minutes here)
     python -m recipes.actor_critic --entropy-coef 0.1      # 9.6: with the entropy bonus
     python -m recipes.actor_critic --preset book           # the book's: 1 env, 64-step updates, 1M steps
     python -m recipes.actor_critic --env ALE/Pong-v5 --preset book   # shared Nature CNN, entropy 0.025, T 128
@@ -46,6 +46,7 @@ class Config(PGConfig):
     lr: float = 3e-4  # 1e-3 fell from 500 to 162 and 365 on seeds 1, 2 (README, final returns)
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
+    total_frames: int = 400_000  # at 200k seeds 3 and 4 ended at 456 and 465; at 400k 4 of 5 end at 500 (README)
 
     PRESETS: ClassVar = {"book": {"classic control": BOOK_CLASSIC, "Atari": BOOK_ATARI}}
 

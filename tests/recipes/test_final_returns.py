@@ -26,13 +26,13 @@ CASES = {
     ("dueling_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500},
     ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.9, 3: 500, 4: 478.1},
-    ("actor_critic", "CartPole-v1"): {0: 482.0, 1: 500, 2: 485.0, 3: 456.5, 4: 464.5},
+    ("actor_critic", "CartPole-v1"): {0: 352.0, 1: 500, 2: 500, 3: 500, 4: 500},  # 400k; seed 0 ends low
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000},
     ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500},  # 2 Ray actors × 4 envs, a local instance
 }
-# Not solved yet (issue 9): actor-critic ends below 475 on seed 3, its seed in the rotation.
-NOT_YET = {("actor_critic", "CartPole-v1"): "actor-critic ends at 456.5 on seed 3 (issue 9: not yet solved)"}
+# Cases whose seed in the rotation is known to end unsolved (strict xfail); none at present.
+NOT_YET: dict = {}
 ROTATION = [pytest.param(recipe, env, i % 5, id=f"{recipe}-{env}-seed{i % 5}",
                          marks=[pytest.mark.xfail(reason=NOT_YET[recipe, env], strict=True)]
                          if (recipe, env) in NOT_YET else [])
