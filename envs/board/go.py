@@ -37,7 +37,7 @@ def neighbour_table(size: int) -> np.ndarray:
 
 class Go(BatchedBoard):
     game = "go"
-    FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash")
+    FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash", "captured")
 
     def __init__(self, num_games: int = 1, size: int = 9, komi: float = 7.5, ko: str = "positional",
                  max_moves: int | None = None):
@@ -59,6 +59,7 @@ class Go(BatchedBoard):
         self.passes = np.zeros(B, np.int8)  # consecutive passes
         self.hash = np.zeros(B, np.uint64)  # Zobrist hash of the current board (0: empty)
         self.hashes = np.zeros((B, self.max_moves + 1), np.uint64)  # every board so far (unused entries 0)
+        self.captured = np.zeros(B, bool)  # a capture has happened: before one, no move can repeat a position
         return self
 
     # --- groups and liberties ---------------------------------------------------------------------------------
@@ -75,22 +76,29 @@ class Go(BatchedBoard):
         stone = (ext == 1) | (ext == -1)
         ncol = ext[:, self.nbr]  # (B, P, 4)
         same = (ncol == board[:, :, None]) & stone[:, :P, None]
-        label = np.where(stone, np.arange(P + 1), P)
-        rows = np.arange(B)[:, None]
+        label = np.where(stone, np.arange(P + 1, dtype=np.int32), np.int32(P))
+        base = (np.arange(B, dtype=np.int32) * (P + 1))[:, None]
+        nbr_flat = [base + self.nbr[:, d].astype(np.int32) for d in range(4)]  # flat indices into label.ravel()
+        same_d = [same[:, :, d] for d in range(4)]
+        sentinel = np.full((B, 1), P, np.int32)
         while True:  # min-label propagation, then pointer jumping (label[label[p]] ≤ label[p], same group)
-            nl = np.where(same, label[:, self.nbr], P).min(-1)
-            new = np.concatenate([np.minimum(label[:, :P], nl), np.full((B, 1), P)], axis=1)
-            new = new[rows, new]
+            flat = label.ravel()
+            new = label[:, :P].copy()
+            for d in range(4):
+                np.minimum(new, np.where(same_d[d], np.take(flat, nbr_flat[d]), P), out=new)
+            new = np.concatenate([new, sentinel], axis=1)
+            new = np.take(new.ravel(), base + new)
             if np.array_equal(new, label):
                 break
             label = new
+        rows = np.arange(B)[:, None]
         # liberties: distinct (group, empty point) pairs over the 4 neighbours of every empty point
-        adjacent = np.zeros((B, P + 1, P), bool)
-        empty_pt = ext[:, :P] == 0
         nb_label = label[:, self.nbr]  # (B, P, 4)
-        b_idx, p_idx, _ = np.nonzero(empty_pt[:, :, None] & (nb_label < P))
-        adjacent[b_idx, nb_label[empty_pt[:, :, None] & (nb_label < P)], p_idx] = True
-        libs = adjacent.sum(-1)  # (B, P+1) by label; label P (no group) counts nothing useful
+        counted = (ext[:, :P, None] == 0) & (nb_label < P)
+        for d in range(1, 4):  # a group touching an empty point from two sides counts once
+            for e in range(d):
+                counted[:, :, d] &= nb_label[:, :, d] != nb_label[:, :, e]
+        libs = np.bincount((rows[:, :, None] * (P + 1) + nb_label)[counted], minlength=B * (P + 1)).reshape(B, P + 1)
         libs_at = np.where(stone, libs[rows, label], 0)
         return ext, label, libs_at
 
@@ -107,27 +115,30 @@ class Go(BatchedBoard):
         rows = np.arange(B)
         has_ko = self.ko >= 0
         legal[rows[has_ko], self.ko[has_ko]] = False
-        if self.ko_rule == "positional":
-            legal &= ~self._repeats(ext, label, captures, nlab)
+        if self.ko_rule == "positional" and self.captured.any():
+            # until a game's first capture its positions only grow, so no move can recreate one of them
+            g = np.flatnonzero(self.captured)
+            legal[g] &= ~self._repeats(g, ext[g], label[g], captures[g], nlab[g])
         mask = np.concatenate([legal, np.ones((B, 1), bool)], axis=1)
         mask[self.done] = False
         return mask
 
-    def _repeats(self, ext, label, captures, nlab) -> np.ndarray:
-        """(B, N²) bool: a stone at the point would recreate an earlier board (positional superko)."""
-        B, P = self.board.shape
+    def _repeats(self, games, ext, label, captures, nlab) -> np.ndarray:
+        """(G, N²) bool: in ``games``, a stone at the point would recreate an earlier board (positional superko)."""
+        B, P = len(games), self.num_points
         rows = np.arange(B)[:, None]
         colour_idx = np.where(ext[:, :P] == 1, 0, 1)
         stone_key = np.where(ext[:, :P] != 0, self.zobrist[colour_idx, np.arange(P)], np.uint64(0))
         group_key = np.zeros((B, P + 1), np.uint64)  # XOR of the keys of each group's stones
         np.bitwise_xor.at(group_key, (np.broadcast_to(rows, (B, P)), label[:, :P]), stone_key)
-        new_hash = self.hash[:, None] ^ self.zobrist[np.where(self.to_play == BLACK, 0, 1)[:, None], np.arange(P)]
+        new_hash = self.hash[games, None] ^ self.zobrist[np.where(self.to_play[games] == BLACK, 0, 1)[:, None],
+                                                          np.arange(P)]
         for d in range(4):  # remove each distinct captured neighbour group once
             fresh = captures[:, :, d].copy()
             for e in range(d):
                 fresh &= ~(captures[:, :, e] & (nlab[:, :, e] == nlab[:, :, d]))
             new_hash ^= np.where(fresh, group_key[rows, nlab[:, :, d]], np.uint64(0))
-        return (new_hash[:, :, None] == self.hashes[:, None, :]).any(-1)
+        return (new_hash[:, :, None] == self.hashes[games, None, :]).any(-1)
 
     def _play(self, games: np.ndarray, actions: np.ndarray) -> None:
         P = self.num_points
@@ -153,6 +164,7 @@ class Go(BatchedBoard):
             self.hash[stones] ^= self.zobrist[key_colour, points] ^ np.bitwise_xor.reduce(removed_key, axis=1)
             single = (captured.sum(1) == 1) & ~(ncol == c[:, None]).any(1) & ~(ncol == 0).any(1)
             self.ko[stones] = np.where(single, captured.argmax(1), -1)  # simple ko: the lone stone just taken
+            self.captured[stones] |= captured.any(1)
         self.hashes[games, self.move_count[games] + 1] = self.hash[games]
         end = (self.passes[games] >= 2) | (self.move_count[games] + 1 >= self.max_moves)
         if end.any():
