@@ -230,18 +230,26 @@ def search(tree: Tree, evaluate, num_simulations: int, *, leaves_per_round: int 
     return tree
 
 
-def action_probabilities(tree: Tree, temperature: float = 1.0) -> np.ndarray:
-    """(B, A) π(a) ∝ N(root, a)^(1/τ); τ = 0 puts all mass on the most visited action."""
+def action_probabilities(tree: Tree, temperature=1.0) -> np.ndarray:
+    """(B, A) π(a) ∝ N(root, a)^(1/τ); τ = 0 puts all mass on the most visited actions. ``temperature`` is one
+    τ or one per game (see ``temperature_schedule``)."""
     n = tree.root_visits().astype(np.float64)
-    if temperature == 0:
-        pi = (n == n.max(-1, keepdims=True)) & (n > 0)
-    else:
-        pi = np.where(n > 0, n ** (1.0 / temperature), 0.0)
+    tau = np.broadcast_to(np.asarray(temperature, np.float64), (tree.num_games,))[:, None]
+    greedy = ((n == n.max(-1, keepdims=True)) & (n > 0)).astype(np.float64)
+    with np.errstate(divide="ignore", over="ignore"):
+        scaled = n / np.maximum(n.max(-1, keepdims=True), 1)  # N / max N keeps N^(1/τ) finite for small τ
+        soft = np.where(n > 0, scaled ** (1.0 / np.where(tau > 0, tau, 1.0)), 0.0)
+    pi = np.where(tau > 0, soft, greedy)
     total = pi.sum(-1, keepdims=True)
     return np.where(total > 0, pi / np.maximum(total, 1e-300), 0.0)
 
 
-def select_actions(tree: Tree, temperature: float, rng: np.random.Generator) -> np.ndarray:
+def temperature_schedule(move_number, opening_moves: int = 16, late: float = 0.0) -> np.ndarray:
+    """τ per game: 1 for the first ``opening_moves`` moves (the book: 16), then ``late`` (0: the most visited)."""
+    return np.where(np.asarray(move_number) < opening_moves, 1.0, late)
+
+
+def select_actions(tree: Tree, temperature, rng: np.random.Generator) -> np.ndarray:
     """(B,) an action per game drawn from π (τ = 0: the most visited, ties broken at random)."""
     pi = action_probabilities(tree, temperature)
     u = rng.random((tree.num_games, 1))

@@ -108,3 +108,16 @@ def test_go_search_passes_only_when_it_is_legal_and_ends_games():
     g = Go(4, 5)
     winners = play_match(g, mcts_player(mcts.uniform_evaluator, 16), random_player, rng)
     assert g.done.all() and set(winners.tolist()) <= {-1, 1}
+
+
+def test_temperature_one_samples_by_visits_and_zero_takes_the_most_visited():
+    g = Gomoku(2, 3, 3)
+    tree = mcts.new_tree(g, 4)
+    tree.visits[:, 0, :3] = [[1, 3, 0], [2, 2, 4]]
+    pi = mcts.action_probabilities(tree, np.array([1.0, 0.0]))
+    assert pi[0, :3].tolist() == [0.25, 0.75, 0] and pi[1, :3].tolist() == [0, 0, 1]
+    assert mcts.action_probabilities(tree, 0.5)[0, :3].tolist() == pytest.approx([0.1, 0.9, 0])
+    assert mcts.temperature_schedule(np.array([0, 15, 16, 40])).tolist() == [1, 1, 0, 0]
+    rng = np.random.default_rng(0)
+    draws = np.concatenate([mcts.select_actions(tree, 1.0, rng)[:1] for _ in range(2000)])
+    assert abs((draws == 1).mean() - 0.75) < 0.04 and set(draws.tolist()) <= {0, 1}
