@@ -18,17 +18,17 @@ from benchmarks.final_returns import threshold
 
 # (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {
-    ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5},
-    ("linear_mc", "CartPole-v1"): {1: 481.4},
+    ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5, 3: 470.0, 4: 500},
+    ("linear_mc", "CartPole-v1"): {0: 477.8, 1: 481.4, 2: 346.3, 3: 370.0, 4: 418.7},  # 3/5 (issue 9)
     ("dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("double_dqn", "CartPole-v1"): {1: 500, 2: 500, 3: 500},
-    ("prioritized_dqn", "CartPole-v1"): {1: 500, 2: 500, 4: 500},
-    ("dueling_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500},
+    ("double_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
+    ("prioritized_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 332.7, 4: 500},
+    ("dueling_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.9, 3: 500, 4: 478.1},
     ("actor_critic", "CartPole-v1"): {0: 352.0, 1: 500, 2: 500, 3: 500, 4: 500},  # 400k; seed 0 ends low
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000},
+    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000, 3: 335.8, 4: 1000},
     ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500},  # 2 Ray actors × 4 envs, a local instance
 }
 # Cases whose seed in the rotation is known to end unsolved (strict xfail); none at present.
