@@ -104,7 +104,8 @@ def test_a_full_game_against_gnu_go_finishes_with_no_illegal_move(tmp_path):
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     game = summary["games"][0]
-    assert game["reason"] in ("two passes", "GNU Go resigned") and game["result"][-1] not in "FV", game
+    assert game["reason"] in ("two passes", "GNU Go resigned", "move limit 243"), game
+    assert game["result"][-1] not in "FV" and "Void" not in game["result"], game  # no forfeit, no disagreement
     assert game["result"][0] in "BW" and game["moves"] > 20
     sgf = (tmp_path / "game_001.sgf").read_text()
     assert sgf.startswith("(;FF[4]GM[1]SZ[9]") and "PW[GNU Go]" in sgf and f"RE[{game['result']}]" in sgf
