@@ -37,7 +37,7 @@ def neighbour_table(size: int) -> np.ndarray:
 
 class Go(BatchedBoard):
     game = "go"
-    FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash", "captured")
+    FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash", "captured", "label")
 
     def __init__(self, num_games: int = 1, size: int = 9, komi: float = 7.5, ko: str = "positional",
                  max_moves: int | None = None):
@@ -48,6 +48,7 @@ class Go(BatchedBoard):
         self.pass_action = size * size
         self.max_moves = 2 * size * size if max_moves is None else int(max_moves)  # the book's limit: N²·2
         self.nbr = neighbour_table(size)
+        self.nbr32 = self.nbr.astype(np.int32)
         rng = np.random.default_rng(20231)  # fixed: the same position has the same hash in every process
         self.zobrist = rng.integers(1, 2**63, size=(3, size * size), dtype=np.int64).view(np.uint64)  # [colour]
         super().__init__(num_games, size)
@@ -60,46 +61,54 @@ class Go(BatchedBoard):
         self.hash = np.zeros(B, np.uint64)  # Zobrist hash of the current board (0: empty)
         self.hashes = np.zeros((B, self.max_moves + 1), np.uint64)  # every board so far (unused entries 0)
         self.captured = np.zeros(B, bool)  # a capture has happened: before one, no move can repeat a position
+        # each stone's group label: the smallest point index in its group (N² off stones), kept up to date by _play
+        self.label = np.full((B, self.num_points + 1), self.num_points, np.int16)
         return self
 
     # --- groups and liberties ---------------------------------------------------------------------------------
     def _extended(self, board: np.ndarray) -> np.ndarray:
         return np.concatenate([board, np.full((len(board), 1), OFF, np.int8)], axis=1)
 
-    def groups(self, board: np.ndarray | None = None):
-        """Labels and liberties of every group. Returns (ext, label, libs_at): ext (B, N²+1) the board with the
-        sentinel, label (B, N²+1) the smallest point index of each stone's group (N² for empty and sentinel),
-        libs_at (B, N²+1) the liberty count of the group each stone belongs to (0 elsewhere)."""
-        board = self.board if board is None else board
+    def label_groups(self, board: np.ndarray) -> np.ndarray:
+        """(B, N²+1) group labels computed from scratch (min-label propagation with pointer jumping); ``_play``
+        keeps ``self.label`` equal to this incrementally (tested)."""
         B, P = board.shape
         ext = self._extended(board)
         stone = (ext == 1) | (ext == -1)
-        ncol = ext[:, self.nbr]  # (B, P, 4)
-        same = (ncol == board[:, :, None]) & stone[:, :P, None]
+        same = (ext[:, self.nbr] == board[:, :, None]) & stone[:, :P, None]
         label = np.where(stone, np.arange(P + 1, dtype=np.int32), np.int32(P))
         base = (np.arange(B, dtype=np.int32) * (P + 1))[:, None]
         nbr_flat = [base + self.nbr[:, d].astype(np.int32) for d in range(4)]  # flat indices into label.ravel()
-        same_d = [same[:, :, d] for d in range(4)]
         sentinel = np.full((B, 1), P, np.int32)
-        while True:  # min-label propagation, then pointer jumping (label[label[p]] ≤ label[p], same group)
+        while True:  # label[label[p]] ≤ label[p] and in the same group, so jumping is safe
             flat = label.ravel()
             new = label[:, :P].copy()
             for d in range(4):
-                np.minimum(new, np.where(same_d[d], np.take(flat, nbr_flat[d]), P), out=new)
+                np.minimum(new, np.where(same[:, :, d], np.take(flat, nbr_flat[d]), P), out=new)
             new = np.concatenate([new, sentinel], axis=1)
             new = np.take(new.ravel(), base + new)
             if np.array_equal(new, label):
-                break
+                return label
             label = new
-        rows = np.arange(B)[:, None]
+
+    def groups(self, games=None):
+        """Groups and liberties of ``games`` (default all). Returns (ext, label, libs_at): ext (G, N²+1) the board
+        with the off-board sentinel, label (G, N²+1) each stone's group label (N² elsewhere), libs_at (G, N²+1)
+        the liberty count of the group each stone belongs to (0 elsewhere)."""
+        board = self.board if games is None else self.board[games]
+        label = (self.label if games is None else self.label[games]).astype(np.int32)
+        B, P = board.shape
+        ext = self._extended(board)
+        base = (np.arange(B, dtype=np.int32) * (P + 1))[:, None, None]
         # liberties: distinct (group, empty point) pairs over the 4 neighbours of every empty point
-        nb_label = label[:, self.nbr]  # (B, P, 4)
-        counted = (ext[:, :P, None] == 0) & (nb_label < P)
+        keys = np.take(label.ravel(), base + self.nbr32)  # (B, P, 4) neighbour labels
+        counted = (ext[:, :P, None] == 0) & (keys < P)
         for d in range(1, 4):  # a group touching an empty point from two sides counts once
             for e in range(d):
-                counted[:, :, d] &= nb_label[:, :, d] != nb_label[:, :, e]
-        libs = np.bincount((rows[:, :, None] * (P + 1) + nb_label)[counted], minlength=B * (P + 1)).reshape(B, P + 1)
-        libs_at = np.where(stone, libs[rows, label], 0)
+                counted[:, :, d] &= keys[:, :, d] != keys[:, :, e]
+        keys += base
+        libs = np.bincount(keys[counted], minlength=B * (P + 1))
+        libs_at = np.where(label < P, np.take(libs, base[:, :, 0] + label), 0)
         return ext, label, libs_at
 
     # --- rules ------------------------------------------------------------------------------------------------
@@ -150,7 +159,7 @@ class Go(BatchedBoard):
         if len(stones):
             c = colour[~is_pass]
             board = self.board[stones]
-            ext, label, libs_at = self.groups(board)
+            ext, label, libs_at = self.groups(stones)
             rows = np.arange(len(stones))
             nb = self.nbr[points]  # (L, 4)
             ncol, nlibs, nlab = ext[rows[:, None], nb], libs_at[rows[:, None], nb], label[rows[:, None], nb]
@@ -159,6 +168,14 @@ class Go(BatchedBoard):
             board[captured] = 0
             board[rows, points] = c
             self.board[stones] = board
+            # labels: captured stones leave; the new stone joins its own neighbours' groups under their least label
+            label[:, :P][captured] = P
+            own = np.where(ncol == c[:, None], nlab, P)  # (L, 4)
+            joined = ((label[:, :P, None] == own[:, None, :]) & (label[:, :P, None] < P)).any(-1)
+            least = np.minimum(points, own.min(1))
+            label[:, :P] = np.where(joined, least[:, None], label[:, :P])
+            label[rows, points] = least
+            self.label[stones] = label
             key_colour = np.where(c == BLACK, 0, 1)
             removed_key = np.where(captured, self.zobrist[(1 - key_colour)[:, None], np.arange(P)], np.uint64(0))
             self.hash[stones] ^= self.zobrist[key_colour, points] ^ np.bitwise_xor.reduce(removed_key, axis=1)

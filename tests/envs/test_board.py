@@ -239,3 +239,15 @@ def test_torchrl_view_passes_check_env_specs_and_plays_legal_moves(game, rules):
         assert mask.gather(-1, td["action"].unsqueeze(-1)).all() or td["done"].any()
         td = env.step(td)["next"]
     assert td["observation"].shape == (4, 17, rules["size"], rules["size"])
+
+
+def test_go_group_labels_kept_by_each_move_equal_labels_computed_from_scratch():
+    rng = np.random.default_rng(3)
+    g = Go(32, 7)
+    for _ in range(90):
+        mask = g.legal_mask()
+        mask[:, -1] &= ~mask[:, :-1].any(-1)
+        live = ~g.done & mask.any(-1)
+        g.step(np.where(mask, rng.random(mask.shape), -1).argmax(-1), where=live, check=False)
+        assert np.array_equal(g.label, g.label_groups(g.board))
+    assert g.captured.sum() > 10  # the random games did capture
