@@ -100,10 +100,11 @@ def puct(c_base: float = C_BASE, c_init: float = C_INIT, fpu: float = 0.0):
     (0 as the book; a uniform prior then never tries the moves of a node whose tried moves look good)."""
 
     def score(n, w, p):
+        n = n.astype(np.float32)
         n_parent = n.sum(-1, keepdims=True)
         c = np.log((1 + n_parent + c_base) / c_base) + c_init
-        u = c * p * np.sqrt(np.maximum(n_parent, 1)) / (1 + n)
-        return np.where(n > 0, w / np.maximum(n, 1), fpu) + u
+        u = (c * np.sqrt(np.maximum(n_parent, 1))) * p / (1 + n)
+        return np.where(n > 0, w / np.maximum(n, 1), np.float32(fpu)) + u
 
     return score
 
@@ -129,20 +130,25 @@ def _descend(tree: Tree, games: np.ndarray, select):
     active = np.ones(G, bool)
     end = np.full(G, -1, np.int64)
     length = np.zeros(G, np.int64)
+    S, A = tree.capacity, tree.visits.shape[2]
+    visits, value_sum = tree.visits.reshape(-1, A), tree.value_sum.reshape(-1, A)  # rows: node b·S + s
+    prior, legal, children = tree.prior.reshape(-1, A), tree.legal.reshape(-1, A), tree.children.reshape(-1, A)
+    terminal = tree.terminal.reshape(-1)
     while active.any():
         b, s = games[active], node[active]
-        score = select(tree.visits[b, s], tree.value_sum[b, s], tree.prior[b, s])
-        a = np.where(tree.legal[b, s], score, -np.inf).argmax(-1)
+        row = b * S + s
+        score = select(visits[row], value_sum[row], prior[row])
+        a = np.where(legal[row], score, -np.inf).argmax(-1)
         step_nodes = np.full(G, -1, np.int64)
         step_actions = np.full(G, -1, np.int64)
         step_nodes[active], step_actions[active] = s, a
         nodes.append(step_nodes)
         actions.append(step_actions)
-        tree.visits[b, s, a] += 1  # virtual loss
-        tree.value_sum[b, s, a] -= 1.0
-        child = tree.children[b, s, a].astype(np.int64)
+        visits[row, a] += 1  # virtual loss
+        value_sum[row, a] -= 1.0
+        child = children[row, a].astype(np.int64)
         length[active] += 1
-        stop = (child < 0) | tree.terminal[b, np.maximum(child, 0)]
+        stop = (child < 0) | terminal[b * S + np.maximum(child, 0)]
         idx = np.flatnonzero(active)
         end[idx[stop]] = child[stop]
         node[idx[~stop]] = child[~stop]
@@ -159,10 +165,11 @@ def _backup(tree: Tree, games, nodes, actions, length, value, ok) -> None:
     sign = np.where((length[:, None] - depth) % 2 == 1, -1.0, 1.0)  # the edge at depth d sees (−1)^(L−d) v
     delta = np.where(ok[:, None], 1.0 + sign * value[:, None], 1.0)  # +1 undoes the virtual loss
     dn = np.where(ok[:, None], 0, -1)
-    rows = np.broadcast_to(games[:, None], nodes.shape)
-    sel = on_path
-    np.add.at(tree.value_sum, (rows[sel], nodes[sel], actions[sel]), delta[sel].astype(np.float32))
-    np.add.at(tree.visits, (rows[sel], nodes[sel], actions[sel]), np.broadcast_to(dn, nodes.shape)[sel])
+    S, A = tree.capacity, tree.visits.shape[2]
+    edge = ((games[:, None] * S + nodes) * A + actions)[on_path]  # flat index of (b, s, a)
+    np.add.at(tree.value_sum.reshape(-1), edge, delta[on_path].astype(np.float32))
+    if (~ok).any():
+        np.add.at(tree.visits.reshape(-1), edge, np.broadcast_to(dn, nodes.shape)[on_path])
 
 
 def search(tree: Tree, evaluate, num_simulations: int, *, leaves_per_round: int = 8, select=None,
