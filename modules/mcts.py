@@ -71,16 +71,19 @@ def new_tree(roots: BatchedBoard, capacity: int) -> Tree:
                 np.ones(B, np.int32))
 
 
-def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate) -> np.ndarray:
-    """Evaluates nodes (b, s) not terminal; sets their prior and legal actions; returns their values."""
-    S = tree.capacity
-    states = tree.states.take(b * S + s)
+def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate, states: BatchedBoard | None = None) -> np.ndarray:
+    """Evaluates nodes (b, s) not terminal (their ``states``, if at hand); sets their prior and legal actions;
+    returns their values."""
+    S, A = tree.capacity, tree.prior.shape[2]
+    states = tree.states.take(b * S + s) if states is None else states
     legal = states.legal_mask()
     priors, values = evaluate(states)
-    priors = np.where(legal, priors, 0.0)
+    priors = np.where(legal, priors, 0.0).astype(np.float32)
     total = priors.sum(-1, keepdims=True)
     priors = np.where(total > 0, priors / np.maximum(total, 1e-12), legal / np.maximum(legal.sum(-1, keepdims=True), 1))
-    tree.prior[b, s], tree.legal[b, s], tree.expanded[b, s] = priors, legal, True
+    row = b * S + s
+    tree.prior.reshape(-1, A)[row], tree.legal.reshape(-1, A)[row] = priors, legal
+    tree.expanded.reshape(-1)[row] = True
     return np.asarray(values, np.float32)
 
 
@@ -224,7 +227,8 @@ def search(tree: Tree, evaluate, num_simulations: int, *, leaves_per_round: int 
             v = -reward.astype(np.float32)
             go_on = ~child_states.done
             if go_on.any():
-                v[go_on] = _expand(tree, b[go_on], slot[go_on], evaluate)
+                v[go_on] = _expand(tree, b[go_on], slot[go_on], evaluate,
+                                   child_states if go_on.all() else child_states.take(go_on))
             start = 0
             for j, r, *_ in picked:
                 values[j][r], oks[j][r] = v[start:start + len(r)], True
