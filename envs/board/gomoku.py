@@ -38,6 +38,12 @@ class Gomoku(BatchedBoard):
         self.max_moves = size * size
         super().__init__(num_games, size)
         self.windows = line_windows(size, win_length)
+        # (N², W, k): the windows through each point, padded with windows of the sentinel point N²
+        through = [self.windows[(self.windows == p).any(1)] for p in range(self.num_points)]
+        width = max(len(w) for w in through)
+        self.point_windows = np.full((self.num_points, width, win_length), self.num_points, np.int64)
+        for p, w in enumerate(through):
+            self.point_windows[p, : len(w)] = w
 
     def random_outcome(self, rng: np.random.Generator) -> np.ndarray:
         """The winner (+1, −1, 0) of one uniformly random playout of every game, in one shot: the empty points
@@ -62,22 +68,13 @@ class Gomoku(BatchedBoard):
         return (self.board == 0) & ~self.done[:, None]
 
     def _play(self, games: np.ndarray, actions: np.ndarray) -> None:
-        N, k = self.size, self.win_length
         colour = self.to_play[games]
         self.board[games, actions] = colour
-        r, c = np.divmod(actions, N)
-        won = np.zeros(len(games), bool)
-        for dr, dc in DIRECTIONS:
-            length = np.ones(len(games), np.int32)
-            for sign in (1, -1):  # walk both ways from the new stone while the stones are ours
-                going = np.ones(len(games), bool)
-                for s in range(1, k):
-                    rr, cc = r + sign * s * dr, c + sign * s * dc
-                    inside = (rr >= 0) & (rr < N) & (cc >= 0) & (cc < N)
-                    point = np.where(inside, rr * N + cc, 0)
-                    going &= inside & (self.board[games, point] == colour)
-                    length += going
-            won |= length >= k  # ≥ k: overlines win (freestyle)
+        # a win is a full window of k through the new stone: gather the windows of that point (padded with an
+        # always-empty sentinel point) and test them all at once
+        ext = np.concatenate([self.board[games], np.zeros((len(games), 1), np.int8)], axis=1)
+        cells = np.take_along_axis(ext, self.point_windows[actions].reshape(len(games), -1), axis=1)
+        won = (cells.reshape(len(games), -1, self.win_length) == colour[:, None, None]).all(-1).any(-1)
         full = (self.move_count[games] + 1) >= self.max_moves
         self.done[games] = won | full
         self.winner[games] = np.where(won, colour, 0)
