@@ -12,6 +12,7 @@ import subprocess
 import numpy as np
 
 from envs.board import BLACK, WHITE, Go
+from envs.board.go import score_string
 from modules import mcts
 
 COMMANDS = ("protocol_version", "name", "version", "known_command", "list_commands", "boardsize", "clear_board",
@@ -83,8 +84,7 @@ class GTPEngine:
         return g.action_to_gtp(action)
 
     def final_score(self) -> str:
-        s = float(self.game.score()[0])
-        return "0" if s == 0 else f"{'B' if s > 0 else 'W'}+{abs(s):g}"
+        return score_string(float(self.game.score()[0]))
 
     # --- the protocol -----------------------------------------------------------------------------------------
     def handle(self, line: str) -> str | None:

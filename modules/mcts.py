@@ -342,9 +342,6 @@ def random_playout(states: BatchedBoard, rng: np.random.Generator) -> np.ndarray
     game = states.take(np.arange(states.num_games))
     player = game.to_play.copy()
     while not game.done.all():
-        legal = game.legal_mask()
-        if game.game == "go":  # pass only when nothing else is legal: random Go games then end by the move limit
-            legal[:, -1] &= ~legal[:, :-1].any(-1)
-        a = np.where(legal, rng.random(legal.shape), -1.0).argmax(-1)
-        game.step(a, where=~game.done, check=False)
+        # Go passes only when nothing else is legal: random Go games then end by the move limit
+        game.step(game.random_actions(rng), where=~game.done, check=False)
     return (game.winner * player).astype(np.float32)

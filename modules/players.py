@@ -14,10 +14,7 @@ from modules import mcts
 
 def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
     """A uniformly random legal move (pass in Go only when nothing else is legal)."""
-    legal = game.legal_mask()
-    if game.game == "go":
-        legal[:, -1] &= ~legal[:, :-1].any(-1)
-    return np.where(legal, rng.random(legal.shape), -1.0).argmax(-1)
+    return game.random_actions(rng)
 
 
 def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, temperature: float = 0.0,

@@ -79,6 +79,7 @@ def engine_command(text: str) -> list[str]:
 def play_game(black, white, size: int, komi: float, ko: str, max_moves: int) -> dict:
     """One game between two started GTPClients; returns the record (result, moves, reason, SGF text)."""
     from envs.board import BLACK, Go
+    from envs.board.go import score_string
     from modules.gtp import GTPError
 
     game = Go(1, size, komi=komi, ko=ko, max_moves=max_moves)
@@ -112,8 +113,7 @@ def play_game(black, white, size: int, komi: float, ko: str, max_moves: int) -> 
     if result is None and game.move_count[0] >= game.max_moves and game.passes[0] < 2:
         reason = f"move limit {game.max_moves}"
     if result is None:
-        s = float(game.score()[0])
-        result = "0" if s == 0 else f"{'B' if s > 0 else 'W'}+{abs(s):g}"
+        result = score_string(float(game.score()[0]))
     return {"result": result, "reason": reason, "moves": int(game.move_count[0]),
             "sgf": game.sgf(0, black=black.name, white=white.name, result=result)}
 

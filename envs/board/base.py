@@ -89,6 +89,13 @@ class BatchedBoard:
         reward[games] = np.where(over, (self.winner[games] * mover).astype(np.float32), 0.0)
         return reward
 
+    def random_actions(self, rng: np.random.Generator) -> np.ndarray:
+        """(B,) a uniformly random legal move per game (Go passes only when nothing else is legal)."""
+        legal = self.legal_mask()
+        if self.num_actions > self.num_points:  # the last action is pass
+            legal[:, -1] &= ~legal[:, :-1].any(-1)
+        return np.where(legal, rng.random(legal.shape), -1.0).argmax(-1)
+
     def resign(self, games) -> None:
         """The player to move in ``games`` resigns."""
         games = np.atleast_1d(np.asarray(games))

@@ -35,6 +35,11 @@ def neighbour_table(size: int) -> np.ndarray:
     return nbr
 
 
+def score_string(score: float) -> str:
+    """An area score as SGF and GTP write it: 'B+3.5', 'W+0.5', or '0'."""
+    return "0" if score == 0 else f"{'B' if score > 0 else 'W'}+{abs(score):g}"
+
+
 class Go(BatchedBoard):
     game = "go"
     FIELDS = BatchedBoard.FIELDS + ("ko", "passes", "hashes", "hash", "captured", "label")
@@ -214,8 +219,7 @@ class Go(BatchedBoard):
         if not self.done[game]:
             return ""
         if self.passes[game] >= 2 or self.move_count[game] >= self.max_moves:
-            s = float(self.score([game])[0])
-            return "0" if s == 0 else f"{'B' if s > 0 else 'W'}+{abs(s):g}"
+            return score_string(float(self.score([game])[0]))
         return super().result_string(game)
 
     def _sgf_rules(self) -> str:
