@@ -75,3 +75,30 @@ def network_evaluator(net: nn.Module, device: str | torch.device = "cpu"):
         return torch.softmax(logits.float(), -1).cpu().numpy(), v.float().cpu().numpy()
 
     return evaluate
+
+
+def read_network(spec: str, board_size: int) -> AlphaZeroNet:
+    """The network of ``spec``: ``book:<file>`` (the book's .ckpt, {"network": state_dict, ...}), a run directory
+    (its checkpoint.pt), a checkpoint.pt/best.pt of recipes.alphazero, or a bare state_dict file. Raises ValueError
+    naming what is wrong."""
+    from pathlib import Path
+
+    path = Path(spec.removeprefix("book:"))
+    if path.is_dir():
+        path = path / "checkpoint.pt"
+    if not path.is_file():
+        raise ValueError("no such file (give a .pt/.ckpt file, book:<file> or a run directory)")
+    try:
+        try:  # the book's files and bare state_dicts hold tensors only
+            saved = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception:  # this project's checkpoints also hold RNG states (numpy arrays)
+            saved = torch.load(path, map_location="cpu", weights_only=False)
+        if isinstance(saved, dict) and isinstance(saved.get("state"), dict):  # recipes.alphazero: {"meta", "state"}
+            saved = saved["state"]
+        state = saved.get("network", saved) if isinstance(saved, dict) else None
+        if not isinstance(state, dict) or "conv_block.0.weight" not in state:
+            raise ValueError("it holds no network of the book's layout (conv_block.0.weight missing)")
+        return AlphaZeroNet.from_state_dict(state, board_size)
+    except Exception as e:  # a truncated file, another format, or a network of another shape
+        raise ValueError(f"not a network of the book's layout ({type(e).__name__}: "
+                         f"{str(e).splitlines()[0][:160]})") from None

@@ -206,3 +206,35 @@ class GTPClient:
             self.proc.wait(timeout=5)
         except subprocess.TimeoutExpired:
             self.proc.kill()
+
+
+class EngineClient:
+    """Our engine in this process behind GTPClient's interface (``send``, ``close``, ``name``), so the referee
+    (recipes/gtp_referee.play_game) can play it against a subprocess engine without starting a second Python."""
+
+    def __init__(self, engine: GTPEngine, name: str = NAME):
+        self.engine, self.name = engine, name
+
+    def send(self, command: str) -> str:
+        reply = self.engine.handle(command).strip()
+        if reply.startswith("?"):
+            raise GTPError(f"{self.name} answered {command!r} with: {reply[1:].strip()}")
+        return reply[1:].strip()
+
+    def close(self) -> None:
+        pass
+
+
+def gnugo_path() -> str | None:
+    """Where GNU Go is installed (Debian puts it in /usr/games, often not on PATH), or None."""
+    import shutil
+    from pathlib import Path
+
+    return shutil.which("gnugo") or ("/usr/games/gnugo" if Path("/usr/games/gnugo").exists() else None)
+
+
+def gnugo_command(level: int, superko: bool = True) -> list[str]:
+    """GNU Go as a GTP engine under area scoring, or ``[]`` when it is not installed (apt-get install -y gnugo)."""
+    path = gnugo_path()
+    return [path, "--mode", "gtp", "--chinese-rules", "--level", str(level)] + (
+        ["--positional-superko"] if superko else []) if path else []

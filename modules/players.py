@@ -18,14 +18,16 @@ def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
 
 
 def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, temperature: float = 0.0,
-                dirichlet=None, select=None):
-    """Searches every game of the batch at once (one tree each) and plays π ∝ N^(1/τ) (τ 0: most visited)."""
+                dirichlet=None, select=None, opening_moves: int = 0):
+    """Searches every game of the batch at once (one tree each) and plays π ∝ N^(1/τ) (τ 0: most visited), with
+    τ 1 for the game's first ``opening_moves`` moves (evaluation games that do not all repeat one line)."""
 
     def act(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
         tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1)
         mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, select=select,
                     rng=rng)
-        return mcts.select_actions(tree, temperature, rng)
+        tau = mcts.temperature_schedule(game.move_count, opening_moves, temperature)
+        return mcts.select_actions(tree, tau, rng)
 
     return act
 
@@ -43,3 +45,15 @@ def play_match(game: BatchedBoard, black, white, rng: np.random.Generator, progr
         if progress is not None:
             progress(game)
     return game.winner.copy()
+
+
+# --- Elo (the book's evaluator: each new checkpoint against the previous one) --------------------------------
+def elo_k(rating: float) -> float:
+    """The usual K factors by rating, as the book's K 32/24/16: 32 below 2100, 24 up to 2400, 16 above."""
+    return 32.0 if rating < 2100 else 24.0 if rating < 2400 else 16.0
+
+
+def elo_update(rating: float, opponent: float, score: float, k: float | None = None) -> float:
+    """One game's update: R ← R + K (S − E), E = 1 / (1 + 10^((R_opp − R) / 400)); S 1 win, ½ draw, 0 loss."""
+    expected = 1.0 / (1.0 + 10.0 ** ((opponent - rating) / 400.0))
+    return rating + (elo_k(rating) if k is None else k) * (score - expected)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar, Literal
 
 from envs.errors import ConfigError
@@ -31,8 +30,9 @@ class Config:
     PRESETS: ClassVar = {}
 
     checkpoint: str = ""
-    """a network to search with: a file saved by torch.save holding {"network": state_dict} (the book's .ckpt
-    layout) or a bare state_dict, or a run directory holding checkpoint.pt; empty: uniform prior, value 0"""
+    """a network to search with: a run directory of recipes.alphazero (its checkpoint.pt) or one of its .pt files,
+    book:<file> for the book's published .ckpt ({"network": state_dict}), or a bare state_dict; empty: uniform
+    prior, value 0"""
     num_simulations: int = 200
     """MCTS simulations per genmove (the book: 200 for Go in self-play, 400 in its play scripts)"""
     board_size: int = 9
@@ -61,24 +61,13 @@ class Config:
 
 
 def load_network(checkpoint: str, board_size: int, device: str = "cpu"):
-    """The AlphaZeroNet of a checkpoint file or run directory; ConfigError (naming --checkpoint) if unreadable."""
-    import torch
+    """The AlphaZeroNet of a checkpoint file, ``book:<file>`` or run directory; ConfigError naming --checkpoint."""
+    from modules.az_network import read_network
 
-    from modules.az_network import AlphaZeroNet
-
-    path = Path(checkpoint)
-    if path.is_dir():
-        path = path / "checkpoint.pt"
-    if not path.is_file():
-        raise ConfigError("checkpoint", checkpoint, "no such file (give a .pt/.ckpt file or a run directory)")
     try:
-        saved = torch.load(path, map_location="cpu", weights_only=True)
-        state = saved.get("network", saved) if isinstance(saved, dict) else None
-        net = AlphaZeroNet.from_state_dict(state, board_size)
-    except Exception as e:  # a truncated file, another format, or a network of another shape
-        raise ConfigError("checkpoint", checkpoint, f"not a network of the book's layout ({type(e).__name__}: "
-                                                    f"{str(e).splitlines()[0][:120]})") from None
-    return net.to(device)
+        return read_network(checkpoint, board_size).to(device)
+    except ValueError as e:
+        raise ConfigError("checkpoint", checkpoint, str(e)) from None
 
 
 def serve(cfg: Config, stdin=None, stdout=None) -> None:

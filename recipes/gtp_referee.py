@@ -71,8 +71,10 @@ def engine_command(text: str) -> list[str]:
     words = shlex.split(text)
     if words and words[0] == "python":
         words[0] = sys.executable
-    if words and words[0] == "gnugo" and shutil.which("gnugo") is None and Path("/usr/games/gnugo").exists():
-        words[0] = "/usr/games/gnugo"
+    if words and words[0] == "gnugo":
+        from modules.gtp import gnugo_path
+
+        words[0] = gnugo_path() or "gnugo"
     return words
 
 

@@ -31,3 +31,28 @@ def run_main(recipe, argv, monkeypatch, capsys):
         code = e.code
     out = capsys.readouterr()
     return code, out.out, out.err
+
+
+def start_local_ray() -> None:
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    """One local Ray instance for a module's tests (a recipe joins a session its caller owns)."""
+    import ray
+
+    start_local_ray()
+    yield
+    ray.shutdown()
+
+
+@pytest.fixture
+def local_ray(ray_instance):
+    """The module's instance, started again if a test before this one shut Ray down (a cluster test does)."""
+    import ray
+
+    if not ray.is_initialized():
+        start_local_ray()

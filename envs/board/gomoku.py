@@ -63,6 +63,12 @@ class Gomoku(BatchedBoard):
         winner = np.where(first[1] < first[-1], 1, np.where(first[-1] < first[1], -1, 0))
         return np.where(self.done, self.winner, winner).astype(np.int8)
 
+    def result_string(self, game: int = 0) -> str:
+        """SGF's RE: "B+" or "W+" (a line was made: no score, no resignation), "0" for a full-board draw."""
+        if not self.done[game]:
+            return ""
+        return {1: "B+", -1: "W+", 0: "0"}[int(self.winner[game])]
+
     def legal_mask(self) -> np.ndarray:
         """(B, N²) bool: the empty points of games still going on."""
         return (self.board == 0) & ~self.done[:, None]

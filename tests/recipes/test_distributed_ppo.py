@@ -26,25 +26,6 @@ SMOKE = dict(num_actors=2, envs_per_actor=2, rollout_len=32, total_frames=1024, 
              hidden=(16, 16), checkpoint_every=512, logger="none", quiet=True)
 
 
-def start_local_ray() -> None:
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
-
-
-@pytest.fixture(scope="module")
-def ray_instance():
-    """One local Ray instance for this module's tests (the recipe joins a session its caller owns)."""
-    start_local_ray()
-    yield
-    ray.shutdown()
-
-
-@pytest.fixture
-def local_ray(ray_instance):
-    """The module's instance, started again if a test before this one shut Ray down (the cluster test does)."""
-    if not ray.is_initialized():
-        start_local_ray()
-
-
 def test_merged_statistics_equal_those_of_all_observations():
     x = torch.randn(1000, 3, dtype=torch.float64) * 3 + 1
     whole, merged = RunningMeanStd((3,)), RunningMeanStd((3,))

@@ -1,0 +1,112 @@
+"""AlphaZero self-play (book 14.3): a batch of games played to the end by MCTS with one network, every leaf of every
+game evaluated in one call; each position becomes a training example (s, π, z).
+
+    out = play_games(Gomoku(32, 9, 5), network_evaluator(net), num_simulations=200, rng=rng)
+    out.positions          # TensorDict [P]: stones, black_to_play, π (visit distribution), z (outcome, mover's view)
+
+Per move, in every game still going on: search (tree reuse: the subtree below the move played is kept; Dirichlet
+noise ε, α on the root prior), record (s, π = N(root, ·) / Σ N), draw the move from π^(1/τ) with τ 1 for the first
+``opening_moves`` moves and then τ → 0, and resign (Go) when the root value is below the threshold after
+``resign_after`` moves, except in the ``playout_fraction`` of games played out to calibrate the threshold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from envs.board.base import BatchedBoard
+from modules import mcts
+from modules.az_data import positions
+
+
+@dataclass
+class Resignation:
+    """The book's resignation (Go): threshold −0.88 after move 40, 10% of games played out, the threshold moved
+    toward 5% false positives (games a player would have resigned and then won)."""
+
+    threshold: float = -0.88
+    after_moves: int = 40
+    playout_fraction: float = 0.1
+    target_false_positives: float = 0.05
+    enabled: bool = True
+
+    def calibrate(self, winner_min_values: list[float], min_games: int = 20) -> float:
+        """Sets the threshold so that ``target_false_positives`` of the played-out games' winners fell below it
+        (their lowest root value after ``after_moves``); kept in [−0.99, −0.5]. Returns the threshold."""
+        if len(winner_min_values) >= min_games:
+            q = float(np.quantile(np.asarray(winner_min_values), self.target_false_positives))
+            self.threshold = float(np.clip(q, -0.99, -0.5))
+        return self.threshold
+
+
+@dataclass
+class SelfPlayGames:
+    positions: object  # TensorDict [P]
+    winners: np.ndarray  # (G,) +1 black, −1 white, 0 draw
+    lengths: np.ndarray  # (G,) moves
+    resigned: np.ndarray  # (G,) bool
+    sgf: list[str] = field(default_factory=list)
+    played_out: int = 0  # games kept from resigning to check the threshold
+    false_positives: int = 0  # of those, games that a player would have resigned and then won
+    winner_min_values: list = field(default_factory=list)  # the winners' lowest root values in those games
+
+
+def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.random.Generator,
+               leaves_per_round: int = 8, dirichlet: tuple[float, float] | None = (mcts.DIRICHLET_EPSILON,
+                                                                                     mcts.DIRICHLET_ALPHA),
+               opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
+               names=("black", "white")) -> SelfPlayGames:
+    """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
+    B, N, A = game.num_games, game.size, game.num_actions
+    capacity = 2 * num_simulations + 2 * leaves_per_round + 2  # kept subtree + this move's simulations
+    tree = mcts.new_tree(game, capacity)
+    resign = resignation is not None and resignation.enabled
+    may_resign = ~(rng.random(B) < resignation.playout_fraction) if resign else np.zeros(B, bool)
+    lowest = np.full((B, 2), np.inf)  # lowest root value after after_moves, per game and colour (0 black, 1 white)
+    resigned = np.zeros(B, bool)
+    record = {"stones": [], "black_to_play": [], "pi": [], "game": [], "to_play": []}
+    while not game.done.all():
+        live = ~game.done
+        for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
+            mcts._reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
+        mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, rng=rng)
+        g = np.flatnonzero(live)
+        visits = tree.root_visits()[g].astype(np.float32)
+        c = game.to_play[g]
+        record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))
+        record["black_to_play"].append(c == 1)
+        record["pi"].append(visits / np.maximum(visits.sum(-1, keepdims=True), 1))
+        record["game"].append(g)
+        record["to_play"].append(c)
+        actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
+        if resign:
+            value = tree.root_value()
+            late = live & (game.move_count >= resignation.after_moves)
+            colour = (game.to_play == -1).astype(int)
+            low = late & (value < lowest[np.arange(B), colour])
+            lowest[np.flatnonzero(low), colour[low]] = value[low]
+            quit_now = late & may_resign & (value < resignation.threshold)
+            if quit_now.any():
+                game.resign(np.flatnonzero(quit_now))
+                resigned |= quit_now
+        game.step(actions, where=~game.done)
+        tree = mcts.advance(tree, actions, game)
+    winners = game.winner.astype(np.int64)
+    games = np.concatenate(record["game"])
+    order = np.argsort(games, kind="stable")  # game by game, each in move order
+    z = (winners[games] * np.concatenate(record["to_play"])).astype(np.float32)
+    out = SelfPlayGames(positions(*(np.concatenate(record[k])[order] for k in ("stones", "black_to_play", "pi")),
+                                  z[order]),
+                        winners, game.move_count.copy(), resigned,
+                        [game.sgf(b, *names, result=("B+R" if winners[b] > 0 else "W+R") if resigned[b] else None)
+                         for b in range(min(sgf_games, B))])
+    if resign:
+        played = np.flatnonzero(~may_resign & (winners != 0))
+        out.played_out = int((~may_resign).sum())
+        w_col = (winners[played] == -1).astype(int)
+        mins = lowest[played, w_col]
+        out.false_positives = int((mins < resignation.threshold).sum())
+        out.winner_min_values = [float(v) for v in mins if np.isfinite(v)]
+    return out

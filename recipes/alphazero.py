@@ -1,0 +1,456 @@
+"""Chapter 14: AlphaZero — self-play with MCTS on Ray actors, a replay of positions, one learner, an evaluator.
+
+    python -m recipes.alphazero --env gomoku --board-size 3 --win-length 3     # tic-tac-toe from scratch, minutes
+    python -m recipes.alphazero --env gomoku --board-size 9                    # Gomoku 9×9, CPU preset
+    python -m recipes.alphazero --env go                                       # Go 9×9, CPU preset
+    python -m recipes.alphazero --env go --preset book --ray-address auto      # the book's settings, on a cluster
+    python -m recipes.alphazero --env gomoku --init-from book:training_steps_219000.ckpt   # start from the book's net
+
+Algorithm (book 14.3), repeated until --total-frames positions have been played:
+    self-play: each of the N actors plays games_per_actor games at once with the newest network f_θ; per move, MCTS
+        (PUCT, Dirichlet root noise, tree reuse, 8 leaves per round) gives π(·|s) = N(s, ·) / Σ N(s, ·), and the
+        move is drawn from π^(1/τ), τ 1 for the first 16 moves, then τ → 0; Go resigns below the threshold
+    replay: every position (s, π, z), z the game's outcome for the player to move at s, into a uniform buffer
+    ---- the update ------------------------------------------------------------------------------------------
+        (p, v) = f_θ(s) on a sampled batch, each position under one of the board's 8 symmetries
+        l = −πᵀ log p + (z − v)²;  SGD with momentum 0.9 and weight decay c‖θ‖² (modules/az_loss.py)
+    evaluation, every --eval-every positions: f_θ with search against the previous evaluated network (Elo, the
+        book's only yardstick) and against references that do not drift: a random player, plain MCTS with random
+        rollouts (Gomoku), perfect play (boards small enough to solve: tic-tac-toe)
+
+No gating, as the book: actors always play the latest θ. Actors play the next round while the learner trains on
+the one that came back, so θ in self-play is one round old. frames are self-play positions (moves played).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import ClassVar, Literal
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+
+from envs.board import Go, Gomoku
+from envs.errors import ConfigError
+from modules import mcts
+from modules.az_data import augment, observation, position_buffer
+from modules.az_loss import AlphaZeroLoss
+from modules.az_network import AlphaZeroNet, network_evaluator, read_network
+from modules.minimax import Minimax
+from modules.players import elo_update, mcts_player, play_match, random_player
+from modules.self_play import Resignation
+from recipes.common.config import check_int, check_positive, check_unit, main
+from recipes.common.learning import Attributes, LearningConfig, Trainer, gradient_step
+from recipes.common.ray_cluster import ray_session
+from recipes.common.ray_self_play import SelfPlaySource
+from recipes.common.seeding import seed_everything
+
+# The book's training_go.py / training_gomoku.py (pipeline.py): nets, simulations, batch, replay, games before
+# training, 1000 learner steps per 5000 new games (≈ 2.5 samples per position on Go, ≈ 1.7 on Gomoku).
+BOOK = {
+    "go": dict(num_blocks=10, filters=128, fc=128, num_simulations=200, batch_size=1024, replay_capacity=12_500_000,
+               min_games=20_000, sample_reuse=2.5, lr=0.01, lr_milestones=(100_000, 150_000), games_per_actor=8,
+               resign_threshold=-0.88, total_frames=100_000_000, eval_every=400_000, checkpoint_every=400_000),
+    "gomoku": dict(num_blocks=10, filters=40, fc=80, padding=3, num_simulations=380, batch_size=256,
+                   replay_capacity=2_250_000, min_games=5_000, sample_reuse=1.7, lr=0.01,
+                   lr_milestones=(100_000, 150_000), games_per_actor=8, total_frames=40_000_000,
+                   eval_every=150_000, checkpoint_every=150_000),
+}
+# Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all)
+CPU = {
+    "go": dict(num_blocks=4, filters=32, fc=64, num_simulations=48, batch_size=256, replay_capacity=200_000,
+               min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9,
+               total_frames=200_000, eval_every=20_000, checkpoint_every=20_000, eval_games=8),
+    "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
+                   min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
+                   eval_every=20_000, checkpoint_every=20_000, eval_games=20),
+    "tic-tac-toe": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=20_000,
+                        min_games=128, sample_reuse=8.0, lr=0.02, games_per_actor=64, opening_moves=9,
+                        dirichlet_alpha=0.5, total_frames=25_000, eval_every=5_000, checkpoint_every=5_000,
+                        eval_games=20, eval_simulations=64),
+}
+
+
+@dataclass
+class Config(LearningConfig):
+    env: Literal["go", "gomoku"] = "gomoku"
+    """game: go (komi, positional superko by default) or gomoku (k in a row, overlines win); gomoku 3×3, k 3 is
+    tic-tac-toe, which has a preset of its own and is checked against perfect play"""
+    preset: Literal["cpu", "book"] = "cpu"
+    """cpu: sizes that learn on a 2-core machine; book: the book's settings for the game (options given win)"""
+    board_size: int = 0
+    """N, the board is N×N (0: the game's usual size, 9 for Go, 13 for Gomoku)"""
+    win_length: int = 5
+    """gomoku: stones in a row that win"""
+    komi: float = 7.5
+    """go: points added to white's area score"""
+    ko: Literal["positional", "simple"] = "positional"
+    """go: positional superko, or simple ko (the book's rule)"""
+    # --- self-play --------------------------------------------------------------------------------------------
+    num_actors: int = 2
+    """Ray actors playing self-play games (the book: 113-118 processes on its GPUs)"""
+    games_per_actor: int = 32
+    """games each actor plays at once; the leaves of all of them go to the network in one call"""
+    num_simulations: int = 64
+    """MCTS simulations per move (the book: 200 Go, 380 Gomoku)"""
+    leaves_per_round: int = 8
+    """descents per round kept apart by virtual loss, evaluated together (the book: 8)"""
+    dirichlet_epsilon: float = 0.25
+    """ε of the Dirichlet noise mixed into the root prior in self-play (0: none)"""
+    dirichlet_alpha: float = 0.03
+    """α of that noise (the book: 0.03)"""
+    opening_moves: int = 16
+    """moves played from π with τ 1; after them the most visited move (the book: 16)"""
+    resign_threshold: float = -1.0
+    """go: resign when the root value is below this after --resign-after moves (the book: -0.88; -1: never)"""
+    resign_after: int = 40
+    """go: moves before resignation is allowed (the book: 40)"""
+    resign_playout_fraction: float = 0.1
+    """go: fraction of games that never resign, whose winners calibrate the threshold to 5% false positives"""
+    # --- network and learner ----------------------------------------------------------------------------------
+    num_blocks: int = 4
+    """residual blocks of the network (the book: 10)"""
+    filters: int = 32
+    """convolution filters (the book: 128 Go, 40 Gomoku)"""
+    fc: int = 64
+    """units of the value head's hidden layer (the book: 128 Go, 80 Gomoku)"""
+    padding: int = 1
+    """padding of the first convolution (the book: 1 Go, 3 Gomoku)"""
+    batch_size: int = 256
+    """positions per learner step (the book: 1024 Go, 256 Gomoku)"""
+    lr: float = 0.02
+    """SGD learning rate (the book: 0.01)"""
+    lr_milestones: tuple[int, ...] = ()
+    """learner steps at which lr is multiplied by 0.1 (the book: 100k and 150k)"""
+    momentum: float = 0.9
+    """SGD momentum"""
+    weight_decay: float = 1e-4
+    """c, the L2 penalty on θ (SGD weight decay)"""
+    replay_capacity: int = 200_000
+    """positions kept in the replay (the book: 12.5M Go, 2.25M Gomoku)"""
+    min_games: int = 128
+    """self-play games before the first learner step (the book: 20k Go, 5k Gomoku)"""
+    sample_reuse: float = 4.0
+    """learner samples per new self-play position (steps per round = new positions × this / batch size)"""
+    init_from: str = ""
+    """start from a network: book:<file> (the book's published .ckpt), a run directory or a .pt file"""
+    # --- evaluation ----------------------------------------------------------------------------------------------
+    eval_games: int = 20
+    """games against each opponent per evaluation, colours alternating (the book: 1 against the previous net)"""
+    eval_simulations: int = 0
+    """MCTS simulations per move in evaluation games (0: --num-simulations)"""
+    eval_opening_moves: int = 2
+    """first moves of evaluation games drawn from π with τ 1, so the games differ"""
+    gnugo_level: int = 1
+    """go: also play GNU Go at this level (0-10) in each evaluation, through GTP (-1: not)"""
+    gnugo_games: int = 4
+    """go: games against GNU Go per evaluation, colours alternating"""
+    device: Literal["auto", "cpu", "cuda"] = "auto"
+    """where the learner and the actors' networks run; auto: cuda when there is one"""
+    ray_address: str = ""
+    """empty: start a local Ray instance on this machine's cores; auto or host:port: join a running cluster"""
+
+    PRESETS: ClassVar = {"cpu": CPU, "book": BOOK}
+    eval_every: int = 20_000
+    checkpoint_every: int = 20_000
+    total_frames: int = 200_000
+
+    def __post_init__(self) -> None:
+        if self.board_size == 0:
+            self.board_size = 9 if self.env == "go" else 13
+        super().__post_init__()
+
+    def env_family(self) -> str:
+        return "tic-tac-toe" if self.env == "gomoku" and self.board_size <= 3 else self.env
+
+    def validate(self) -> None:
+        super().validate()
+        if self.env == "gomoku" and not 1 <= self.win_length <= self.board_size:
+            raise ConfigError("win_length", self.win_length, f"must be in 1..{self.board_size} (--board-size)")
+        for name in ("num_actors", "games_per_actor", "num_simulations", "leaves_per_round", "num_blocks", "filters",
+                     "fc", "batch_size", "replay_capacity", "eval_games", "board_size"):
+            check_int(self, name)
+        for name in ("opening_moves", "resign_after", "min_games", "eval_simulations", "eval_opening_moves",
+                     "padding", "gnugo_games"):
+            check_int(self, name, lo=0)
+        check_positive(self, "lr")
+        check_positive(self, "sample_reuse")
+        check_unit(self, "dirichlet_epsilon")
+        check_unit(self, "resign_playout_fraction")
+        check_unit(self, "momentum")
+        if not self.dirichlet_alpha > 0:
+            raise ConfigError("dirichlet_alpha", self.dirichlet_alpha, "must be > 0")
+        if not -1 <= self.gnugo_level <= 10:
+            raise ConfigError("gnugo_level", self.gnugo_level, "must be in 0..10 (GNU Go's levels), or -1 for none")
+        if not -1.0 <= self.resign_threshold <= 1.0:
+            raise ConfigError("resign_threshold", self.resign_threshold, "must be in [-1, 1] (-1: never resign)")
+        if self.device == "cuda" and not torch.cuda.is_available():
+            raise ConfigError("device", self.device, "no CUDA device here; use auto or cpu")
+
+
+# --- the game and the network ------------------------------------------------------------------------------------
+def make_game(cfg: Config, num_games: int):
+    if cfg.env == "go":
+        return Go(num_games, cfg.board_size, komi=cfg.komi, ko=cfg.ko)
+    return Gomoku(num_games, cfg.board_size, cfg.win_length)
+
+
+def make_network(cfg: Config) -> AlphaZeroNet:
+    return AlphaZeroNet(cfg.board_size, make_game(cfg, 1).num_actions, cfg.num_blocks, cfg.filters, cfg.fc,
+                        cfg.padding)
+
+
+def initial_network(cfg: Config) -> AlphaZeroNet:
+    net = make_network(cfg)
+    if cfg.init_from:
+        try:
+            loaded = read_network(cfg.init_from, cfg.board_size)
+        except ValueError as e:
+            raise ConfigError("init_from", cfg.init_from, str(e)) from None
+        if loaded.sizes != net.sizes:
+            diff = ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in loaded.sizes.items() if net.sizes[k] != v)
+            raise ConfigError("init_from", cfg.init_from, f"is a network of other sizes; run with {diff}")
+        net.load_state_dict(loaded.state_dict())
+    return net
+
+
+def resolve_device(device: str) -> str:
+    return ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
+
+
+# --- evaluation --------------------------------------------------------------------------------------------------
+class Evaluator:
+    """f_θ with search against the previous evaluated network (Elo), a random player, plain MCTS with random
+    rollouts (Gomoku larger than 3×3) and perfect play (boards of at most 9 points)."""
+
+    def __init__(self, cfg: Config, net: AlphaZeroNet, device: str):
+        self.cfg, self.net, self.device = cfg, net, device
+        self.previous = copy.deepcopy(net.state_dict())  # the network of the last evaluation (at first: θ_0)
+        self.elo = 0.0  # θ_0 is rated 0, as the book
+        self.rng = np.random.default_rng(cfg.seed + 99_991)
+        self.sims = cfg.eval_simulations or cfg.num_simulations
+        self.sgf_dir, self.warned, self.evaluations = None, False, 0
+        small = make_game(cfg, 1).num_points <= 9
+        self.minimax = Minimax(make_game(cfg, 1)) if small else None
+        self._reachable = None
+
+    def _net(self, state: dict) -> AlphaZeroNet:
+        net = make_network(self.cfg).to(self.device)
+        net.load_state_dict(state)
+        return net
+
+    def _player(self, state: dict):
+        return mcts_player(network_evaluator(self._net(state), self.device), self.sims, leaves_per_round=self.cfg.leaves_per_round,
+                           opening_moves=self.cfg.eval_opening_moves)
+
+    def _match(self, me, opponent, games: int) -> tuple[np.ndarray, object]:
+        """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""
+        half = (games + 1) // 2
+        as_black = play_match(make_game(self.cfg, half), me, opponent, self.rng)
+        as_white = play_match(make_game(self.cfg, games - half), opponent, me, self.rng)
+        return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
+
+    def __call__(self, k: int) -> dict:
+        cfg, current = self.cfg, {n: t.detach().clone() for n, t in self.net.state_dict().items()}
+        self.evaluations = k
+        me = self._player(current)
+        vs_previous = self._match(me, self._player(self.previous), cfg.eval_games)
+        rating = self.elo  # the new network starts at the previous one's rating, which is settled
+        for score in vs_previous:
+            rating = elo_update(rating, self.elo, score)
+        self.elo, self.previous = rating, current
+        out = {"elo": self.elo, "score_vs_previous": float(vs_previous.mean()),
+               "win_rate_vs_random": float((self._match(me, random_player, cfg.eval_games) == 1).mean())}
+        if cfg.env == "gomoku" and self.minimax is None:
+            rollouts = mcts_player(mcts.rollout_evaluator(self.rng), self.sims, select=mcts.ucb1(1.0),
+                                   leaves_per_round=cfg.leaves_per_round, opening_moves=cfg.eval_opening_moves)
+            out["win_rate_vs_mcts"] = float((self._match(me, rollouts, cfg.eval_games) == 1).mean())
+        if cfg.env == "go" and cfg.gnugo_level >= 0:
+            out.update(self.against_gnugo(current))
+        if self.minimax is not None:  # against perfect play the first move varies already: τ 0 from the start
+            greedy = mcts_player(network_evaluator(self._net(current), self.device), self.sims,
+                                 leaves_per_round=cfg.leaves_per_round)
+            out.update(self.against_perfect_play(greedy, current))
+        return out
+
+    def against_perfect_play(self, me, state: dict, repeats: int = 2) -> dict:
+        """Games against the minimax player from every first move, both colours (``repeats`` times each), and the
+        share of reachable decided positions where the raw network's value has the sign of the minimax value."""
+        cfg, perfect = self.cfg, self.minimax.player()
+        A = make_game(self.cfg, 1).num_points
+        scores = []
+        for colour in (1, -1):
+            for first in range(A):
+                game = make_game(cfg, repeats)
+                game.step(np.full(repeats, first))
+                black, white = (me, perfect) if colour == 1 else (perfect, me)
+                winners = play_match(game, black, white, self.rng)
+                scores.extend(winners * colour)
+        scores = np.asarray(scores)
+        if self._reachable is None:
+            self._reachable = self.minimax.reachable()
+            self._truth = self.minimax.value(self._reachable)
+        _, v = network_evaluator(self._net(state), self.device)(self._reachable)
+        decided = self._truth != 0
+        return {"minimax_wins": int((scores == 1).sum()), "minimax_draws": int((scores == 0).sum()),
+                "minimax_losses": int((scores == -1).sum()),
+                "value_sign_agreement": float((np.sign(v[decided]) == self._truth[decided]).mean())}
+
+    def against_gnugo(self, state: dict) -> dict:
+        """Games against GNU Go through GTP, refereed under our rules (recipes/gtp_referee.py): its win rate, and
+        the moves either side played that our rules refuse (forfeits; there should be none)."""
+        from modules.gtp import EngineClient, GTPClient, GTPEngine, gnugo_command
+        from recipes.gtp_referee import play_game
+
+        cfg = self.cfg
+        command = gnugo_command(cfg.gnugo_level, superko=cfg.ko == "positional")
+        if not command:
+            if not self.warned:
+                print("GNU Go is not installed (apt-get install -y gnugo, or scripts/setup.sh as root): "
+                      "evaluation against it skipped", file=sys.stderr)
+                self.warned = True
+            return {}
+        engine = GTPEngine(network_evaluator(self._net(state), self.device), self.sims, board_size=cfg.board_size,
+                           komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
+                           seed=int(self.rng.integers(2**31)))
+        wins, forfeits = 0, 0
+        for i in range(cfg.gnugo_games):
+            ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{cfg.gnugo_level}")
+            try:
+                black, white = (ours, theirs) if i % 2 == 0 else (theirs, ours)
+                record = play_game(black, white, cfg.board_size, cfg.komi, cfg.ko, 3 * cfg.board_size ** 2)
+            finally:
+                theirs.close()
+            wins += record["result"][:1] == ("B" if i % 2 == 0 else "W")
+            forfeits += record["result"].endswith("+F")
+            if self.sgf_dir is not None:
+                self.sgf_dir.mkdir(parents=True, exist_ok=True)
+                (self.sgf_dir / f"eval{self.evaluations:04d}_gnugo_game{i}.sgf").write_text(record["sgf"])
+        return {"win_rate_vs_gnugo": wins / max(cfg.gnugo_games, 1), "gnugo_forfeits": forfeits}
+
+    def state_dict(self) -> dict:
+        return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.previous, self.elo = state["previous"], state["elo"]
+        self.rng.bit_generator.state = state["rng"]
+
+
+@dataclass
+class Counters:
+    """What the learner counts between rounds (checkpointed)."""
+
+    games: int = 0
+    steps_carry: float = 0.0  # the fraction of a learner step owed from earlier rounds
+    winner_min_values: list = dataclasses.field(default_factory=list)  # resignation calibration (Go)
+
+
+# --- the run -----------------------------------------------------------------------------------------------------
+def train(cfg: Config) -> dict:
+    cfg.validate()
+    seed_everything(cfg.seed)
+    device = resolve_device(cfg.device)
+    net = initial_network(cfg).to(device)
+    network = TensorDictModule(net, in_keys=["observation"], out_keys=["logits", "state_value"])
+    loss_module = AlphaZeroLoss(network)
+    optim = torch.optim.SGD(net.parameters(), lr=cfg.lr, momentum=cfg.momentum, weight_decay=cfg.weight_decay)
+    schedule = torch.optim.lr_scheduler.MultiStepLR(optim, milestones=list(cfg.lr_milestones), gamma=0.1)
+    buffer = position_buffer(cfg.replay_capacity, cfg.batch_size)
+    resignation = Resignation(cfg.resign_threshold, cfg.resign_after, cfg.resign_playout_fraction,
+                              enabled=cfg.env == "go" and cfg.resign_threshold > -1)
+    evaluator = Evaluator(cfg, net, device)
+    learner = Counters()
+    with (ray_session(cfg.ray_address, quiet=cfg.quiet),
+          Trainer("alphazero", cfg, evaluate=evaluator, metric="elo",
+                  curves=("train/loss_policy", "train/loss_value")) as tr):
+        source = SelfPlaySource(cfg, make_game, make_network, network=net, resignation=resignation,
+                                device=device)
+        tr.track(network=net, optim=optim, schedule=schedule, buffer=buffer, evaluator=evaluator, source=source,
+                 resignation=Attributes(resignation, "threshold"),
+                 learner=Attributes(learner, "games", "steps_carry", "winner_min_values"))
+        sgf_dir = evaluator.sgf_dir = tr.dir / "sgf"
+        for games in tr.batches(source):
+            buffer.extend(games.positions)
+            learner.games += len(games.winners)
+            _save_sgf(sgf_dir, source.rounds, games.sgf)
+            if resignation.enabled:  # calibrate the threshold on the winners of played-out games
+                learner.winner_min_values = (learner.winner_min_values + games.winner_min_values)[-500:]
+                resignation.calibrate(learner.winner_min_values)
+            if learner.games < cfg.min_games:
+                continue
+            learner.steps_carry += games.positions.shape[0] * cfg.sample_reuse / cfg.batch_size
+            steps, learner.steps_carry = int(learner.steps_carry), learner.steps_carry - int(learner.steps_carry)
+            net.train()
+            # ---- the update: l = −πᵀ log p + (z − v)², SGD with momentum and weight decay --------------------
+            for _ in range(steps):
+                batch = augment(buffer.sample(), cfg.board_size).to(device)
+                out = loss_module(batch)
+                loss = out["loss_policy"] + out["loss_value"]
+                tr.check_finite(loss)
+                gradient_step(optim, loss, net.parameters(), None)
+                schedule.step()
+                tr.updates += 1
+            if steps:
+                tr.log({"train/loss_policy": out["loss_policy"].item(), "train/loss_value": out["loss_value"].item(),
+                        "train/policy_top1": out["policy_top1"].item(), "self_play/games": learner.games,
+                        "self_play/mean_length": float(games.lengths.mean()), "lr": optim.param_groups[0]["lr"],
+                        "resign/threshold": resignation.threshold})
+        stats = source.stats()
+        summary = tr.finish(games=learner.games, learner_steps=tr.updates, buffer_positions=len(buffer),
+                            resign_threshold=resignation.threshold if resignation.enabled else None, **stats,
+                            **_perfect_play_summary(tr))
+        _plot_win_rates(tr)
+        return summary
+
+
+def _save_sgf(directory: Path, round_index: int, records: list[str]) -> None:
+    """The first game of each actor, every 10th round: a sample of self-play for a reader to replay."""
+    if round_index % 10 != 1 or not records:
+        return
+    directory.mkdir(parents=True, exist_ok=True)
+    for i, text in enumerate(records):
+        (directory / f"selfplay_round{round_index:05d}_actor{i}.sgf").write_text(text)
+
+
+def _perfect_play_summary(tr: Trainer) -> dict:
+    if not tr.eval_extras or "minimax_wins" not in tr.eval_extras[-1][1]:
+        return {}
+    last = tr.eval_extras[-1][1]
+    return {"vs_minimax": {k: last[f"minimax_{k}"] for k in ("wins", "draws", "losses")},
+            "value_sign_agreement": last["value_sign_agreement"]}
+
+
+def _plot_win_rates(tr: Trainer) -> Path | None:
+    """win_rates.png: each reference opponent's win rate (and the score against perfect play) over the run."""
+    if not tr.eval_extras:
+        return None
+    from recipes.common.plots import plt
+
+    keys = [k for k in tr.eval_extras[-1][1] if k.startswith(("win_rate", "score"))]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for key in keys:
+        ax.plot([f for f, _ in tr.eval_extras], [m[key] for _, m in tr.eval_extras], marker="o", markersize=3,
+                label=key.replace("_", " "))
+    if "minimax_losses" in tr.eval_extras[-1][1]:
+        games = [sum(m[f"minimax_{k}"] for k in ("wins", "draws", "losses")) for _, m in tr.eval_extras]
+        ax.plot([f for f, _ in tr.eval_extras], [1 - m["minimax_losses"] / n for (_, m), n in zip(tr.eval_extras, games)],
+                marker="s", markersize=3, label="not lost vs perfect play")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("self-play positions")
+    ax.set_title(f"alphazero on {tr.cfg.env} {tr.cfg.board_size}x{tr.cfg.board_size}, seed {tr.cfg.seed}")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = tr.dir / "win_rates.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+if __name__ == "__main__":
+    main(Config, train, description=__doc__)

@@ -1,0 +1,167 @@
+"""Chapter 14, AlphaZero: self-play on a local Ray instance, the learner, the evaluator (Elo, random, perfect play),
+exact resume, an actor killed mid-run, the book's checkpoint layout, Go end to end into the GTP engine, and the
+command line's errors."""
+
+import io
+import json
+import os
+import signal
+import threading
+import time
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("ray")
+
+from envs.errors import ConfigError  # noqa: E402
+from modules.az_network import AlphaZeroNet  # noqa: E402
+from modules.gtp import gnugo_path  # noqa: E402
+from recipes import alphazero, alphazero_gtp  # noqa: E402
+from recipes.common import ray_self_play  # noqa: E402
+from tests.conftest import run_main  # noqa: E402
+
+# tic-tac-toe, tiny: a few rounds of 8 games per actor
+SMOKE = dict(env="gomoku", board_size=3, win_length=3, num_actors=2, games_per_actor=8, num_simulations=8,
+             num_blocks=1, filters=8, fc=8, batch_size=32, min_games=8, total_frames=400, eval_every=200,
+             checkpoint_every=100, eval_games=2, eval_simulations=8, logger="none", quiet=True)
+
+
+class Crash(RuntimeError):
+    pass
+
+
+def test_a_tic_tac_toe_run_writes_what_every_recipe_writes(local_ray, tmp_path):
+    s = alphazero.train(alphazero.Config(**SMOKE, run_dir=str(tmp_path / "run")))
+    run = tmp_path / "run"
+    for name in ("config.json", "summary.json", "checkpoint.pt", "best.pt", "learning_curve.png", "win_rates.png"):
+        assert (run / name).is_file(), name
+    assert list((run / "sgf").glob("selfplay_*.sgf"))
+    assert s["frames"] >= 400 and s["games"] >= 16 and s["learner_steps"] > 0 and len(s["eval_history"]) == 2
+    assert set(s["vs_minimax"]) == {"wins", "draws", "losses"} and sum(s["vs_minimax"].values()) == 36
+    assert 0.0 <= s["value_sign_agreement"] <= 1.0
+    assert {"final_eval_elo", "final_eval_win_rate_vs_random", "final_eval_score_vs_previous"} <= set(s)
+    assert len(s["actors"]) == 2 and s["actor_restarts"] == 0 and all(a["positions"] > 0 for a in s["actors"])
+    assert json.loads((run / "summary.json").read_text())["games"] == s["games"]
+
+
+def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, monkeypatch):
+    """The round in flight (its θ and the actors' RNG states), the replay, the learner and the evaluator are in
+    the checkpoint: a resumed run ends bit-identical to one that never stopped."""
+    a = alphazero.train(alphazero.Config(**SMOKE, run_dir=str(tmp_path / "a")))
+    calls, step = [0], alphazero.gradient_step
+
+    def crashing_step(*args, **kwargs):
+        calls[0] += 1
+        if calls[0] == a["learner_steps"] - 2:  # in the last round, after the checkpoint before it
+            raise Crash
+        return step(*args, **kwargs)
+
+    monkeypatch.setattr(alphazero, "gradient_step", crashing_step)
+    with pytest.raises(Crash):
+        alphazero.train(alphazero.Config(**SMOKE, run_dir=str(tmp_path / "b")))
+    monkeypatch.setattr(alphazero, "gradient_step", step)
+    b = alphazero.train(alphazero.Config(**SMOKE, resume=str(tmp_path / "b")))
+    for key in ("frames", "games", "learner_steps", "eval_history", "vs_minimax", "value_sign_agreement"):
+        assert a[key] == b[key], key
+    sa, sb = (torch.load(tmp_path / d / "checkpoint.pt", weights_only=False)["state"] for d in "ab")
+    for k in sa["network"]:
+        assert torch.equal(sa["network"][k], sb["network"][k]), k
+
+
+@pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
+def test_a_self_play_actor_killed_with_sigkill_is_restarted_and_its_round_replayed(local_ray, tmp_path,
+                                                                                    monkeypatch):
+    sources = []
+    init = ray_self_play.SelfPlaySource.__init__
+
+    def keep(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        sources.append(self)
+
+    monkeypatch.setattr(ray_self_play.SelfPlaySource, "__init__", keep)
+
+    def kill_one_actor():
+        deadline = time.time() + 300
+        while time.time() < deadline and not (sources and sources[0].rounds >= 2):
+            time.sleep(0.05)
+        if sources:
+            os.kill(sources[0].places[1]["pid"], signal.SIGKILL)
+
+    killer = threading.Thread(target=kill_one_actor, daemon=True)
+    killer.start()
+    s = alphazero.train(alphazero.Config(**{**SMOKE, "total_frames": 800}, run_dir=str(tmp_path / "run")))
+    killer.join(timeout=5)
+    assert s["actor_restarts"] >= 1 and s["frames"] >= 800
+
+
+@pytest.mark.slow
+def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_ray, tmp_path):
+    """Go on a small board: self-play with resignation, learner steps, evaluation; then the run directory is the
+    GTP engine's --checkpoint."""
+    s = alphazero.train(alphazero.Config(env="go", board_size=5, num_actors=2, games_per_actor=4, num_simulations=8,
+                                         num_blocks=1, filters=8, fc=8, batch_size=32, min_games=4,
+                                         resign_threshold=-0.9, resign_after=10, total_frames=300, eval_every=300,
+                                         eval_games=2, gnugo_games=2, logger="none", quiet=True,
+                                         run_dir=str(tmp_path / "go")))
+    assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
+    out = io.StringIO()
+    cfg = alphazero_gtp.Config(checkpoint=str(tmp_path / "go"), board_size=5, num_simulations=8)
+    alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\nquit\n"), stdout=out)
+    reply = out.getvalue().split("\n")[0]
+    assert reply.startswith("= ") and reply[2:].strip().upper() not in ("", "RESIGN")
+    if gnugo_path() is None:
+        pytest.skip("GNU Go is not installed: scripts/setup.sh installs it as root (apt-get install -y gnugo)")
+    assert "final_eval_win_rate_vs_gnugo" in s and s["final_eval_gnugo_forfeits"] == 0  # no illegal move either way
+    assert len(list((tmp_path / "go" / "sgf").glob("eval*_gnugo_game*.sgf"))) == 2
+
+
+def book_state(path, **sizes):
+    """A file of the book's .ckpt layout: {"network": state_dict, "optimizer", "lr_scheduler", "training_steps"}."""
+    net = AlphaZeroNet(**sizes)
+    torch.save({"network": net.state_dict(), "optimizer": {}, "lr_scheduler": {}, "training_steps": 219_000}, path)
+    return net
+
+
+def test_the_books_checkpoint_layout_loads_with_init_from(tmp_path):
+    net = book_state(tmp_path / "gomoku.ckpt", board_size=13, num_actions=169, num_blocks=10, filters=40, fc=80,
+                     padding=3)
+    loaded = alphazero.initial_network(alphazero.Config(preset="book", init_from=f"book:{tmp_path / 'gomoku.ckpt'}"))
+    for k, v in net.state_dict().items():
+        assert torch.equal(loaded.state_dict()[k], v), k
+    with pytest.raises(ConfigError, match=r"--init-from .*--num-blocks 10.*--filters 40"):
+        alphazero.initial_network(alphazero.Config(init_from=f"book:{tmp_path / 'gomoku.ckpt'}"))  # the CPU sizes
+    (tmp_path / "torn.ckpt").write_bytes(b"PK\x03\x04 not a zip")
+    with pytest.raises(ConfigError, match="--init-from"):
+        alphazero.initial_network(alphazero.Config(init_from=f"book:{tmp_path / 'torn.ckpt'}"))
+
+
+def test_the_gtp_engine_takes_a_book_go_checkpoint(tmp_path):
+    book_state(tmp_path / "go.ckpt", board_size=9, num_actions=82, num_blocks=11, filters=64, fc=64)  # "12b64"
+    out = io.StringIO()
+    cfg = alphazero_gtp.Config(checkpoint=f"book:{tmp_path / 'go.ckpt'}", num_simulations=4)
+    alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\nquit\n"), stdout=out)
+    assert out.getvalue().startswith("= ")
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["--board-size", "5", "--win-length", "6"], "--win-length"),
+    (["--num-simulations", "0"], "--num-simulations"),
+    (["--init-from", "book:/nowhere/training_steps_1.ckpt"], "--init-from"),
+    (["--resign-threshold", "-2"], "--resign-threshold"),
+])
+def test_bad_options_are_one_line_and_exit_2(argv, option, monkeypatch, capsys):
+    code, out, err = run_main("alphazero", [*argv, "--logger", "none"], monkeypatch, capsys)
+    assert code == 2 and err.startswith(f"error: {option}") and len(err.strip().splitlines()) == 1, err
+
+
+def test_presets_follow_the_game():
+    assert alphazero.Config(env="go").board_size == 9 and alphazero.Config().board_size == 13
+    book = alphazero.Config(env="go", preset="book")
+    assert (book.num_blocks, book.filters, book.num_simulations, book.batch_size) == (10, 128, 200, 1024)
+    gomoku = alphazero.Config(preset="book")
+    assert (gomoku.filters, gomoku.padding, gomoku.num_simulations, gomoku.min_games) == (40, 3, 380, 5000)
+    ttt = alphazero.Config(board_size=3, win_length=3)
+    assert ttt.env_family() == "tic-tac-toe" and ttt.num_blocks == 2
+    assert alphazero.Config(board_size=3, win_length=3, num_blocks=3).num_blocks == 3  # given options win
