@@ -165,3 +165,16 @@ def test_presets_follow_the_game():
     ttt = alphazero.Config(board_size=3, win_length=3)
     assert ttt.env_family() == "tic-tac-toe" and ttt.num_blocks == 2
     assert alphazero.Config(board_size=3, win_length=3, num_blocks=3).num_blocks == 3  # given options win
+
+
+@pytest.mark.slow  # about 2.5 minutes each on this machine
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tmp_path, seed):
+    """The tic-tac-toe preset's defaults (25k self-play positions). Measured on seeds 0-3 (README): the final network
+    with 64 simulations lost none of 72 games against perfect play from every first move, both colours, and its raw
+    value had the minimax value's sign on 95.4-96.5% of the reachable decided positions."""
+    s = alphazero.train(alphazero.Config(board_size=3, win_length=3, seed=seed, logger="none", quiet=True,
+                                         run_dir=str(tmp_path / "run")))
+    assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
+    assert s["value_sign_agreement"] >= 0.9
+    assert s["final_eval_win_rate_vs_random"] >= 0.7  # a perfect player draws some games against a random one
