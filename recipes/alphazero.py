@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar, Literal
@@ -348,6 +349,7 @@ class Counters:
     games: int = 0
     steps_carry: float = 0.0  # the fraction of a learner step owed from earlier rounds
     winner_min_values: list = dataclasses.field(default_factory=list)  # resignation calibration (Go)
+    seconds: float = 0.0  # spent in learner steps
 
 
 # --- the run -----------------------------------------------------------------------------------------------------
@@ -372,7 +374,7 @@ def train(cfg: Config) -> dict:
                                 device=device)
         tr.track(network=net, optim=optim, schedule=schedule, buffer=buffer, evaluator=evaluator, source=source,
                  resignation=Attributes(resignation, "threshold"),
-                 learner=Attributes(learner, "games", "steps_carry", "winner_min_values"))
+                 learner=Attributes(learner, "games", "steps_carry", "winner_min_values", "seconds"))
         sgf_dir = evaluator.sgf_dir = tr.dir / "sgf"
         for games in tr.batches(source):
             buffer.extend(games.positions)
@@ -386,6 +388,7 @@ def train(cfg: Config) -> dict:
             learner.steps_carry += games.positions.shape[0] * cfg.sample_reuse / cfg.batch_size
             steps, learner.steps_carry = int(learner.steps_carry), learner.steps_carry - int(learner.steps_carry)
             net.train()
+            t0 = time.perf_counter()
             # ---- the update: l = −πᵀ log p + (z − v)², SGD with momentum and weight decay --------------------
             for _ in range(steps):
                 batch = augment(buffer.sample(), cfg.board_size).to(device)
@@ -395,6 +398,7 @@ def train(cfg: Config) -> dict:
                 gradient_step(optim, loss, net.parameters(), None)
                 schedule.step()
                 tr.updates += 1
+            learner.seconds += time.perf_counter() - t0
             if steps:
                 tr.log({"train/loss_policy": out["loss_policy"].item(), "train/loss_value": out["loss_value"].item(),
                         "train/policy_top1": out["policy_top1"].item(), "self_play/games": learner.games,
@@ -402,6 +406,7 @@ def train(cfg: Config) -> dict:
                         "resign/threshold": resignation.threshold})
         stats = source.stats()
         summary = tr.finish(games=learner.games, learner_steps=tr.updates, buffer_positions=len(buffer),
+                            learner_steps_per_s=round(tr.updates / learner.seconds, 2) if learner.seconds else None,
                             resign_threshold=resignation.threshold if resignation.enabled else None, **stats,
                             **_perfect_play_summary(tr))
         _plot_win_rates(tr)

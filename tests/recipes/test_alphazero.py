@@ -6,6 +6,7 @@ import io
 import json
 import os
 import signal
+import subprocess
 import threading
 import time
 
@@ -20,7 +21,7 @@ from modules.az_network import AlphaZeroNet  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
 from recipes import alphazero, alphazero_gtp  # noqa: E402
 from recipes.common import ray_self_play  # noqa: E402
-from tests.conftest import run_main  # noqa: E402
+from tests.conftest import PYTHON, ROOT, run_main  # noqa: E402
 
 # tic-tac-toe, tiny: a few rounds of 8 games per actor
 SMOKE = dict(env="gomoku", board_size=3, win_length=3, num_actors=2, games_per_actor=8, num_simulations=8,
@@ -98,16 +99,16 @@ def test_a_self_play_actor_killed_with_sigkill_is_restarted_and_its_round_replay
 
 @pytest.mark.slow
 def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_ray, tmp_path):
-    """Go on a small board: self-play with resignation, learner steps, evaluation; then the run directory is the
-    GTP engine's --checkpoint."""
-    s = alphazero.train(alphazero.Config(env="go", board_size=5, num_actors=2, games_per_actor=4, num_simulations=8,
+    """Go 9×9, small: self-play with resignation, learner steps, an evaluation (random player, GNU Go level 1 through
+    GTP with no illegal move); then the run directory is the GTP engine's --checkpoint."""
+    s = alphazero.train(alphazero.Config(env="go", num_actors=2, games_per_actor=2, num_simulations=8,
                                          num_blocks=1, filters=8, fc=8, batch_size=32, min_games=4,
                                          resign_threshold=-0.9, resign_after=10, total_frames=300, eval_every=300,
                                          eval_games=2, gnugo_games=2, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "go")))
     assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
     out = io.StringIO()
-    cfg = alphazero_gtp.Config(checkpoint=str(tmp_path / "go"), board_size=5, num_simulations=8)
+    cfg = alphazero_gtp.Config(checkpoint=str(tmp_path / "go"), num_simulations=8)
     alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\nquit\n"), stdout=out)
     reply = out.getvalue().split("\n")[0]
     assert reply.startswith("= ") and reply[2:].strip().upper() not in ("", "RESIGN")
@@ -178,3 +179,29 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
     assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9
     assert s["final_eval_win_rate_vs_random"] >= 0.7  # a perfect player draws some games against a random one
+
+
+@pytest.mark.slow  # two recipe processes, each starting its own Ray instance
+def test_a_run_killed_with_sigkill_resumes_from_its_last_checkpoint(tmp_path):
+    """`python -m recipes.alphazero` killed (the learner and the Ray instance it started, SIGKILL) after its first
+    checkpoint; `--resume RUN_DIR` then finishes the run with its budget and evaluation schedule."""
+    run = tmp_path / "run"
+    flags = ["--board-size", "3", "--win-length", "3", "--num-actors", "1", "--games-per-actor", "8",
+             "--num-simulations", "8", "--num-blocks", "1", "--filters", "8", "--fc", "8", "--batch-size", "32",
+             "--min-games", "8", "--total-frames", "1200", "--eval-every", "400", "--checkpoint-every", "100",
+             "--eval-games", "2", "--eval-simulations", "8", "--logger", "none", "--quiet", "--run-dir", str(run)]
+    proc = subprocess.Popen([PYTHON, "-m", "recipes.alphazero", *flags], cwd=ROOT, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 600
+    while time.time() < deadline and proc.poll() is None and not (run / "checkpoint.pt").is_file():
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read()
+    os.killpg(proc.pid, signal.SIGKILL)  # the learner and every Ray process it started
+    proc.wait(timeout=30)
+    assert not (run / "summary.json").exists()
+    done = subprocess.run([PYTHON, "-m", "recipes.alphazero", "--resume", str(run), "--quiet"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    s = json.loads((run / "summary.json").read_text())
+    assert s["frames"] >= 1200 and [f for f, _ in s["eval_history"]] == sorted(f for f, _ in s["eval_history"])
+    assert len(s["eval_history"]) == 3 and s["learner_steps"] > 0
