@@ -6,4 +6,4 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 bash "$root/scripts/setup.sh"
 cd "$root"
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 WANDB_MODE=offline WANDB_SILENT=true
-exec .venv/bin/python -m pytest -n 2 -m "not benchmark" "$@"
+exec .venv/bin/python -m pytest -n 2 -m "not benchmark" --durations=25 "$@"

@@ -332,7 +332,10 @@ class Evaluator:
             if self.sgf_dir is not None:
                 self.sgf_dir.mkdir(parents=True, exist_ok=True)
                 (self.sgf_dir / f"eval{self.evaluations:04d}_gnugo_game{i}.sgf").write_text(record["sgf"])
-        return {"win_rate_vs_gnugo": wins / max(cfg.gnugo_games, 1), "gnugo_forfeits": forfeits}
+        n = cfg.gnugo_games
+        # Elo relative to GNU Go at this level, from the win rate (½ a win added to each side: finite at 0 and n)
+        return {"win_rate_vs_gnugo": wins / max(n, 1), "elo_vs_gnugo": 400 * np.log10((wins + 0.5) / (n - wins + 0.5)),
+                "gnugo_forfeits": forfeits}
 
     def state_dict(self) -> dict:
         return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state}

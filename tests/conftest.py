@@ -56,3 +56,32 @@ def local_ray(ray_instance):
 
     if not ray.is_initialized():
         start_local_ray()
+
+
+def kill_actor_mid_run(monkeypatch, source_cls, started, actor: int = 1, timeout_s: float = 300):
+    """Captures the data source a recipe builds (an instance of ``source_cls``) and, from a thread, SIGKILLs the
+    process of its actor ``actor`` once ``started(source)`` holds; returns the thread (join it after the run)."""
+    import os
+    import signal
+    import threading
+    import time
+
+    sources = []
+    init = source_cls.__init__
+
+    def keep(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        sources.append(self)
+
+    monkeypatch.setattr(source_cls, "__init__", keep)
+
+    def kill():
+        deadline = time.time() + timeout_s
+        while time.time() < deadline and not (sources and started(sources[0])):
+            time.sleep(0.05)
+        if sources:
+            os.kill(sources[0].places[actor]["pid"], signal.SIGKILL)
+
+    thread = threading.Thread(target=kill, daemon=True)
+    thread.start()
+    return thread

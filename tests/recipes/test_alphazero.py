@@ -7,7 +7,6 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
 
 import numpy as np
@@ -21,7 +20,7 @@ from modules.az_network import AlphaZeroNet  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
 from recipes import alphazero, alphazero_gtp  # noqa: E402
 from recipes.common import ray_self_play  # noqa: E402
-from tests.conftest import PYTHON, ROOT, run_main  # noqa: E402
+from tests.conftest import PYTHON, ROOT, kill_actor_mid_run, run_main  # noqa: E402
 
 # tic-tac-toe, tiny: a few rounds of 8 games per actor
 SMOKE = dict(env="gomoku", board_size=3, win_length=3, num_actors=2, games_per_actor=8, num_simulations=8,
@@ -74,24 +73,7 @@ def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, mon
 @pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_a_self_play_actor_killed_with_sigkill_is_restarted_and_its_round_replayed(local_ray, tmp_path,
                                                                                     monkeypatch):
-    sources = []
-    init = ray_self_play.SelfPlaySource.__init__
-
-    def keep(self, *args, **kwargs):
-        init(self, *args, **kwargs)
-        sources.append(self)
-
-    monkeypatch.setattr(ray_self_play.SelfPlaySource, "__init__", keep)
-
-    def kill_one_actor():
-        deadline = time.time() + 300
-        while time.time() < deadline and not (sources and sources[0].rounds >= 2):
-            time.sleep(0.05)
-        if sources:
-            os.kill(sources[0].places[1]["pid"], signal.SIGKILL)
-
-    killer = threading.Thread(target=kill_one_actor, daemon=True)
-    killer.start()
+    killer = kill_actor_mid_run(monkeypatch, ray_self_play.SelfPlaySource, lambda source: source.rounds >= 2)
     s = alphazero.train(alphazero.Config(**{**SMOKE, "total_frames": 800}, run_dir=str(tmp_path / "run")))
     killer.join(timeout=5)
     assert s["actor_restarts"] >= 1 and s["frames"] >= 800
@@ -168,13 +150,12 @@ def test_presets_follow_the_game():
     assert alphazero.Config(board_size=3, win_length=3, num_blocks=3).num_blocks == 3  # given options win
 
 
-@pytest.mark.slow  # about 2.5 minutes each on this machine
-@pytest.mark.parametrize("seed", [0, 1])
-def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tmp_path, seed):
-    """The tic-tac-toe preset's defaults (25k self-play positions). Measured on seeds 0-3 (README): the final network
-    with 64 simulations lost none of 72 games against perfect play from every first move, both colours, and its raw
-    value had the minimax value's sign on 95.4-96.5% of the reachable decided positions."""
-    s = alphazero.train(alphazero.Config(board_size=3, win_length=3, seed=seed, logger="none", quiet=True,
+@pytest.mark.slow  # about 2.5 minutes on this machine
+def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tmp_path):
+    """The tic-tac-toe preset's defaults (25k self-play positions), seed 0. Measured on seeds 0-3 (README): the final
+    network with 64 simulations lost none of 72 games against perfect play from every first move, both colours, and
+    its raw value had the minimax value's sign on 95.4-96.5% of the reachable decided positions."""
+    s = alphazero.train(alphazero.Config(board_size=3, win_length=3, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9

@@ -3,12 +3,8 @@ machine, an actor killed with SIGKILL mid-run, an exact resume, the merged obser
 command line's errors."""
 
 import json
-import os
-import signal
 import socket
 import subprocess
-import threading
-import time
 
 import pytest
 import torch
@@ -20,7 +16,7 @@ from envs.running_stats import RunningMeanStd  # noqa: E402
 from recipes import distributed_ppo  # noqa: E402
 from recipes.common import ray_rollouts  # noqa: E402
 from recipes.common.ray_cluster import check_address  # noqa: E402
-from tests.conftest import PYTHON, ROOT, run_main  # noqa: E402
+from tests.conftest import PYTHON, ROOT, kill_actor_mid_run, run_main  # noqa: E402
 
 SMOKE = dict(num_actors=2, envs_per_actor=2, rollout_len=32, total_frames=1024, eval_every=512, eval_episodes=2,
              hidden=(16, 16), checkpoint_every=512, logger="none", quiet=True)
@@ -118,24 +114,7 @@ def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path):
 
 @pytest.mark.slow  # Ray actors start in seconds to minutes on a loaded 2-core machine
 def test_an_actor_killed_with_sigkill_is_restarted_and_the_run_keeps_its_budget(local_ray, tmp_path, monkeypatch):
-    sources = []
-    init = ray_rollouts.RaySource.__init__
-
-    def keep(self, *args, **kwargs):
-        init(self, *args, **kwargs)
-        sources.append(self)
-
-    monkeypatch.setattr(ray_rollouts.RaySource, "__init__", keep)
-
-    def kill_one_actor():
-        deadline = time.time() + 300
-        while time.time() < deadline and not (sources and sources[0].timing["iterations"] >= 2):
-            time.sleep(0.05)
-        if sources:
-            os.kill(sources[0].places[1]["pid"], signal.SIGKILL)
-
-    killer = threading.Thread(target=kill_one_actor, daemon=True)
-    killer.start()
+    killer = kill_actor_mid_run(monkeypatch, ray_rollouts.RaySource, lambda source: source.timing["iterations"] >= 2)
     s = distributed_ppo.train(distributed_ppo.Config(**{**SMOKE, "total_frames": 2048, "eval_every": 1024},
                                                      run_dir=str(tmp_path / "run")))
     killer.join(timeout=5)
