@@ -50,7 +50,9 @@ def ray_session(address: str = "", *, quiet: bool = False):
         if address:
             ray.init(address=address, **kwargs)
         else:
-            ray.init(num_cpus=os.cpu_count() or 1, **kwargs)
+            # "local": a new instance of this process's own, even where other Ray instances run on the machine
+            # (another recipe, a test's); without it Ray would try to join one of them
+            ray.init(address="local", num_cpus=os.cpu_count() or 1, **kwargs)
     except ConnectionError as e:
         raise ConfigError("ray_address", address, f"could not join a Ray cluster ({e}); start one with "
                           "`ray start --head` or leave --ray-address empty for a local instance") from None

@@ -10,8 +10,9 @@ one batch. No gating, as the book: actors always play with the newest θ. The le
 so self-play runs while the learner trains on what came back.
 
 Exact resume: a round is defined by the θ it was started with and the actors' RNG states at its start; both are
-in ``state_dict``, so a resumed run plays the round it had in flight again, move for move. An actor whose process
-dies is restarted by Ray and replays its round from that state (counted in ``stats()["actor_restarts"]``).
+in ``state_dict``, so a resumed run plays the round it had in flight again, move for move. Every round is sent with
+the actor's RNG state and returns the state after it, so an actor whose process dies (mid-round or between
+rounds) is restarted by Ray and replays its round from that state (counted in ``stats()["actor_restarts"]``).
 """
 
 from __future__ import annotations
@@ -46,7 +47,10 @@ class SelfPlayWorker:
     def where(self) -> dict:
         return {"node_id": ray.get_runtime_context().get_node_id(), "pid": os.getpid()}
 
-    def play(self, weights_ref: list, resignation: Resignation):
+    def play(self, weights_ref: list, resignation: Resignation, state: dict):
+        """One round from RNG state ``state`` (what the learner recorded for this actor); returns its games and the
+        state after it, so a process restarted by Ray can take over from any round."""
+        self.load_state_dict(state)
         t0 = time.perf_counter()
         self.net.load_state_dict(ray.get(weights_ref[0]))
         self.net.eval()
@@ -58,7 +62,7 @@ class SelfPlayWorker:
                          names=(f"actor{self.index}", f"actor{self.index}"))
         self.busy_s += time.perf_counter() - t0
         self.positions += out.positions.shape[0]
-        return out
+        return out, self.state_dict()
 
     def busy(self) -> tuple[float, int]:
         return self.busy_s, self.positions
@@ -92,25 +96,23 @@ class SelfPlaySource:
         self.restarts, self.rounds = 0, 0
         self.wait_s = 0.0
         self.places = ray.get([w.where.remote() for w in self.workers])
+        self.initial_states = ray.get([w.state_dict.remote() for w in self.workers])
 
     def _start(self, rnd: Round) -> Round:
         ref = ray.put(rnd.weights)
-        rnd.refs = [w.play.remote([ref], rnd.resignation) for w in self.workers]
+        rnd.refs = [w.play.remote([ref], rnd.resignation, s) for w, s in zip(self.workers, rnd.states)]
         return rnd
 
-    def _new_round(self) -> Round:
+    def _new_round(self, states: list) -> Round:
         weights = {k: v.detach().cpu().clone() for k, v in self.network.state_dict().items()}
-        states = ray.get([w.state_dict.remote() for w in self.workers])
         return self._start(Round(weights, states, Resignation(**vars(self.resignation))))
 
     def next(self):
         """The games of the round in flight (started now if none is), then the next round started with the
         current θ; returns the games of all actors, concatenated."""
         if self.pending is None:
-            self.pending = self._new_round()
+            self.pending = self._new_round(self.initial_states)
         elif not self.pending.refs:  # restored from a checkpoint: replay the round that was in flight
-            for w, s in zip(self.workers, self.pending.states):
-                ray.get(w.load_state_dict.remote(s))
             self._start(self.pending)
         rnd, t0 = self.pending, time.perf_counter()
         results = []
@@ -123,17 +125,16 @@ class SelfPlaySource:
                     self._recover(i, rnd)
         self.wait_s += time.perf_counter() - t0
         self.rounds += 1
-        self.pending = self._new_round()
-        return merge(results)
+        self.pending = self._new_round([state for _, state in results])
+        return merge([games for games, _ in results])
 
     def _recover(self, i: int, rnd: Round, timeout_s: float = 300.0) -> None:
         self.restarts += 1
         deadline = time.monotonic() + timeout_s
         while True:
             try:
-                ray.get(self.workers[i].load_state_dict.remote(rnd.states[i]))
                 self.places[i] = ray.get(self.workers[i].where.remote())
-                rnd.refs[i] = self.workers[i].play.remote([ray.put(rnd.weights)], rnd.resignation)
+                rnd.refs[i] = self.workers[i].play.remote([ray.put(rnd.weights)], rnd.resignation, rnd.states[i])
                 return
             except ACTOR_GONE:
                 if time.monotonic() > deadline:
