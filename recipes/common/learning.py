@@ -338,7 +338,8 @@ class Trainer:
             smooth = np.convolve(y, np.ones(w) / w, mode="valid")
             ax.plot(x[w - 1:], smooth, color="C0", alpha=0.5, label=f"training episodes (mean of {w})")
         x, y = zip(*self.eval_history)
-        ax.plot(x, y, color="C1", marker="o", markersize=3, label=f"evaluation (mean of {self.cfg.eval_episodes})")
+        label = f"evaluation (mean of {self.cfg.eval_episodes})" if self.metric == "return" else f"evaluation: {self.metric}"
+        ax.plot(x, y, color="C1", marker="o", markersize=3, label=label)
         best = max(self.eval_history, key=lambda fv: fv[1])
         ax.plot(*best, color="C3", marker="*", markersize=14, linestyle="none",
                 label=f"best: {best[1]:.1f} at {best[0]} frames (best.pt)")
