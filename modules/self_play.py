@@ -59,14 +59,14 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
                names=("black", "white")) -> SelfPlayGames:
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
-    B, N, A = game.num_games, game.size, game.num_actions
+    B, N = game.num_games, game.size
     capacity = 2 * num_simulations + 2 * leaves_per_round + 2  # kept subtree + this move's simulations
     tree = mcts.new_tree(game, capacity)
     resign = resignation is not None and resignation.enabled
     may_resign = ~(rng.random(B) < resignation.playout_fraction) if resign else np.zeros(B, bool)
     lowest = np.full((B, 2), np.inf)  # lowest root value after after_moves, per game and colour (0 black, 1 white)
     resigned = np.zeros(B, bool)
-    record = {"stones": [], "black_to_play": [], "pi": [], "game": [], "to_play": []}
+    record = {"stones": [], "pi": [], "game": [], "to_play": []}
     while not game.done.all():
         live = ~game.done
         for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
@@ -76,7 +76,6 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
         visits = tree.root_visits()[g].astype(np.float32)
         c = game.to_play[g]
         record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))
-        record["black_to_play"].append(c == 1)
         record["pi"].append(visits / np.maximum(visits.sum(-1, keepdims=True), 1))
         record["game"].append(g)
         record["to_play"].append(c)
@@ -96,12 +95,11 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     winners = game.winner.astype(np.int64)
     games = np.concatenate(record["game"])
     order = np.argsort(games, kind="stable")  # game by game, each in move order
-    z = (winners[games] * np.concatenate(record["to_play"])).astype(np.float32)
-    out = SelfPlayGames(positions(*(np.concatenate(record[k])[order] for k in ("stones", "black_to_play", "pi")),
-                                  z[order]),
-                        winners, game.move_count.copy(), resigned,
-                        [game.sgf(b, *names, result=("B+R" if winners[b] > 0 else "W+R") if resigned[b] else None)
-                         for b in range(min(sgf_games, B))])
+    to_play = np.concatenate(record["to_play"])[order]
+    z = (winners[games[order]] * to_play).astype(np.float32)
+    stones, pi = (np.concatenate(record[k])[order] for k in ("stones", "pi"))
+    out = SelfPlayGames(positions(stones, to_play == 1, pi, z), winners, game.move_count.copy(), resigned,
+                        [game.sgf(b, *names) for b in range(min(sgf_games, B))])  # a resigned game's RE is B+R/W+R
     if resign:
         played = np.flatnonzero(~may_resign & (winners != 0))
         out.played_out = int((~may_resign).sum())

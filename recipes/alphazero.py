@@ -240,16 +240,18 @@ class Evaluator:
         self.minimax = Minimax(make_game(cfg, 1)) if small else None
         self._reachable = None
 
-    def _net(self, state: dict) -> AlphaZeroNet:
+    def _evaluate_fn(self, state: dict):
+        """The MCTS evaluation function of the network with weights ``state``."""
         net = make_network(self.cfg).to(self.device)
         net.load_state_dict(state)
-        return net
+        return network_evaluator(net, self.device)
 
-    def _player(self, state: dict):
-        return mcts_player(network_evaluator(self._net(state), self.device), self.sims, leaves_per_round=self.cfg.leaves_per_round,
-                           opening_moves=self.cfg.eval_opening_moves)
+    def _player(self, evaluate, opening_moves: int | None = None):
+        cfg = self.cfg
+        return mcts_player(evaluate, self.sims, leaves_per_round=cfg.leaves_per_round,
+                           opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves)
 
-    def _match(self, me, opponent, games: int) -> tuple[np.ndarray, object]:
+    def _match(self, me, opponent, games: int) -> np.ndarray:
         """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""
         half = (games + 1) // 2
         as_black = play_match(make_game(self.cfg, half), me, opponent, self.rng)
@@ -259,8 +261,9 @@ class Evaluator:
     def __call__(self, k: int) -> dict:
         cfg, current = self.cfg, {n: t.detach().clone() for n, t in self.net.state_dict().items()}
         self.evaluations = k
-        me = self._player(current)
-        vs_previous = self._match(me, self._player(self.previous), cfg.eval_games)
+        evaluate = self._evaluate_fn(current)  # one network for every game of this evaluation
+        me = self._player(evaluate)
+        vs_previous = self._match(me, self._player(self._evaluate_fn(self.previous)), cfg.eval_games)
         rating = self.elo  # the new network starts at the previous one's rating, which is settled
         for score in vs_previous:
             rating = elo_update(rating, self.elo, score)
@@ -272,14 +275,12 @@ class Evaluator:
                                    leaves_per_round=cfg.leaves_per_round, opening_moves=cfg.eval_opening_moves)
             out["win_rate_vs_mcts"] = float((self._match(me, rollouts, cfg.eval_games) == 1).mean())
         if cfg.env == "go" and cfg.gnugo_level >= 0:
-            out.update(self.against_gnugo(current))
+            out.update(self.against_gnugo(evaluate))
         if self.minimax is not None:  # against perfect play the first move varies already: τ 0 from the start
-            greedy = mcts_player(network_evaluator(self._net(current), self.device), self.sims,
-                                 leaves_per_round=cfg.leaves_per_round)
-            out.update(self.against_perfect_play(greedy, current))
+            out.update(self.against_perfect_play(self._player(evaluate, opening_moves=0), evaluate))
         return out
 
-    def against_perfect_play(self, me, state: dict, repeats: int = 2) -> dict:
+    def against_perfect_play(self, me, evaluate, repeats: int = 2) -> dict:
         """Games against the minimax player from every first move, both colours (``repeats`` times each), and the
         share of reachable decided positions where the raw network's value has the sign of the minimax value."""
         cfg, perfect = self.cfg, self.minimax.player()
@@ -296,13 +297,13 @@ class Evaluator:
         if self._reachable is None:
             self._reachable = self.minimax.reachable()
             self._truth = self.minimax.value(self._reachable)
-        _, v = network_evaluator(self._net(state), self.device)(self._reachable)
+        _, v = evaluate(self._reachable)
         decided = self._truth != 0
         return {"minimax_wins": int((scores == 1).sum()), "minimax_draws": int((scores == 0).sum()),
                 "minimax_losses": int((scores == -1).sum()),
                 "value_sign_agreement": float((np.sign(v[decided]) == self._truth[decided]).mean())}
 
-    def against_gnugo(self, state: dict) -> dict:
+    def against_gnugo(self, evaluate) -> dict:
         """Games against GNU Go through GTP, refereed under our rules (recipes/gtp_referee.py): its win rate, and
         the moves either side played that our rules refuse (forfeits; there should be none)."""
         from modules.gtp import EngineClient, GTPClient, GTPEngine, gnugo_command
@@ -316,7 +317,7 @@ class Evaluator:
                       "evaluation against it skipped", file=sys.stderr)
                 self.warned = True
             return {}
-        engine = GTPEngine(network_evaluator(self._net(state), self.device), self.sims, board_size=cfg.board_size,
+        engine = GTPEngine(evaluate, self.sims, board_size=cfg.board_size,
                            komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
                            seed=int(self.rng.integers(2**31)))
         wins, forfeits = 0, 0

@@ -26,7 +26,7 @@ import ray
 import torch
 
 from envs.errors import TrainingError
-from modules.self_play import Resignation, play_games
+from modules.self_play import Resignation, SelfPlayGames, play_games
 from recipes.common.ray_cluster import actor_options
 from recipes.common.ray_rollouts import ACTOR_GONE, actor_seed
 
@@ -175,8 +175,6 @@ class SelfPlaySource:
 
 def merge(results: list):
     """One SelfPlayGames from the rounds of several actors."""
-    from modules.self_play import SelfPlayGames
-
     return SelfPlayGames(
         torch.cat([r.positions for r in results]), np.concatenate([r.winners for r in results]),
         np.concatenate([r.lengths for r in results]), np.concatenate([r.resigned for r in results]),
