@@ -276,7 +276,7 @@ def advance(tree: Tree, actions, next_states: BatchedBoard) -> Tree:
     for b in range(B):
         child = int(tree.children[b, 0, actions[b]]) if 0 <= actions[b] < tree.children.shape[2] else -1
         if child < 0:
-            _reset_game(tree, b, next_states.take([b]))
+            reset_game(tree, b, next_states.take([b]))
             continue
         order, frontier = [child], np.array([child])
         while len(frontier):  # breadth first: every node of the subtree
@@ -303,7 +303,8 @@ def advance(tree: Tree, actions, next_states: BatchedBoard) -> Tree:
     return tree
 
 
-def _reset_game(tree: Tree, b: int, state: BatchedBoard) -> None:
+def reset_game(tree: Tree, b: int, state: BatchedBoard) -> None:
+    """Empties game ``b``'s tree and makes ``state`` (a batch of one) its root: the next move is searched afresh."""
     S = tree.capacity
     for name in ("visits", "value_sum", "prior", "legal", "expanded", "terminal_value"):
         getattr(tree, name)[b] = 0

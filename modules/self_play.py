@@ -70,7 +70,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     while not game.done.all():
         live = ~game.done
         for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
-            mcts._reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
+            mcts.reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
         mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, rng=rng)
         g = np.flatnonzero(live)
         visits = tree.root_visits()[g].astype(np.float32)

@@ -30,10 +30,11 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import numpy as np
 import torch
+import tyro
 from tensordict.nn import TensorDictModule
 
 from envs.board import Go, Gomoku
@@ -70,6 +71,11 @@ CPU = {
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
                    eval_every=20_000, checkpoint_every=20_000, eval_games=20),
+    # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): minutes here, checked against plain MCTS with as many simulations
+    "small-gomoku": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=50_000,
+                         min_games=64, sample_reuse=8.0, lr=0.02, games_per_actor=32, opening_moves=8,
+                         dirichlet_alpha=0.3, total_frames=30_000, eval_every=10_000, checkpoint_every=10_000,
+                         eval_games=50),
     "tic-tac-toe": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=20_000,
                         min_games=128, sample_reuse=8.0, lr=0.02, games_per_actor=64, opening_moves=9,
                         dirichlet_alpha=0.5, total_frames=25_000, eval_every=5_000, checkpoint_every=5_000,
@@ -81,7 +87,7 @@ CPU = {
 class Config(LearningConfig):
     env: Literal["go", "gomoku"] = "gomoku"
     """game: go (komi, positional superko by default) or gomoku (k in a row, overlines win); gomoku 3×3, k 3 is
-    tic-tac-toe, which has a preset of its own and is checked against perfect play"""
+    tic-tac-toe, which has a preset of its own and is checked against perfect play, as boards up to 7×7 have one"""
     preset: Literal["cpu", "book"] = "cpu"
     """cpu: sizes that learn on a 2-core machine; book: the book's settings for the game (options given win)"""
     board_size: int = 0
@@ -157,6 +163,10 @@ class Config(LearningConfig):
     """empty: start a local Ray instance on this machine's cores; auto or host:port: join a running cluster"""
 
     PRESETS: ClassVar = {"cpu": CPU, "book": BOOK}
+    # options of every learning recipe that self-play has no use for: kept off the command line
+    num_envs: Annotated[int, tyro.conf.Suppress] = 8
+    eval_episodes: Annotated[int, tyro.conf.Suppress] = 10
+    save_video: Annotated[bool, tyro.conf.Suppress] = False
     eval_every: int = 20_000
     checkpoint_every: int = 20_000
     total_frames: int = 200_000
@@ -167,7 +177,9 @@ class Config(LearningConfig):
         super().__post_init__()
 
     def env_family(self) -> str:
-        return "tic-tac-toe" if self.env == "gomoku" and self.board_size <= 3 else self.env
+        if self.env == "gomoku" and self.board_size <= 7:
+            return "tic-tac-toe" if self.board_size <= 3 else "small-gomoku"
+        return self.env
 
     def validate(self) -> None:
         super().validate()

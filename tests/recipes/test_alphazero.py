@@ -148,6 +148,9 @@ def test_presets_follow_the_game():
     ttt = alphazero.Config(board_size=3, win_length=3)
     assert ttt.env_family() == "tic-tac-toe" and ttt.num_blocks == 2
     assert alphazero.Config(board_size=3, win_length=3, num_blocks=3).num_blocks == 3  # given options win
+    small = alphazero.Config(board_size=6, win_length=4)
+    assert small.env_family() == "small-gomoku" and (small.num_simulations, small.total_frames) == (32, 30_000)
+    assert alphazero.Config(board_size=8).env_family() == "gomoku"
 
 
 @pytest.mark.slow  # about 2.5 minutes on this machine
