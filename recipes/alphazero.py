@@ -153,10 +153,11 @@ class Config(LearningConfig):
     """MCTS simulations per move in evaluation games (0: --num-simulations)"""
     eval_opening_moves: int = 2
     """first moves of evaluation games drawn from π with τ 1, so the games differ"""
-    gnugo_level: int = 1
-    """go: also play GNU Go at this level (0-10) in each evaluation, through GTP (-1: not)"""
+    gnugo_level: tuple[int, ...] = (1,)
+    """go: also play GNU Go at these levels (0-10) in each evaluation, through GTP, e.g. --gnugo-level 1 5 10
+    (-1: not)"""
     gnugo_games: int = 4
-    """go: games against GNU Go per evaluation, colours alternating"""
+    """go: games against GNU Go at each level per evaluation, colours alternating"""
     device: Literal["auto", "cpu", "cuda"] = "auto"
     """where the learner and the actors' networks run; auto: cuda when there is one"""
     ray_address: str = ""
@@ -174,6 +175,8 @@ class Config(LearningConfig):
     def __post_init__(self) -> None:
         if self.board_size == 0:
             self.board_size = 9 if self.env == "go" else 13
+        if isinstance(self.gnugo_level, int):  # one level (and config.json of runs from before levels were a list)
+            self.gnugo_level = (self.gnugo_level,)
         super().__post_init__()
 
     def env_family(self) -> str:
@@ -198,8 +201,9 @@ class Config(LearningConfig):
         check_unit(self, "momentum")
         if not self.dirichlet_alpha > 0:
             raise ConfigError("dirichlet_alpha", self.dirichlet_alpha, "must be > 0")
-        if not -1 <= self.gnugo_level <= 10:
-            raise ConfigError("gnugo_level", self.gnugo_level, "must be in 0..10 (GNU Go's levels), or -1 for none")
+        for level in self.gnugo_level:
+            if not -1 <= level <= 10:
+                raise ConfigError("gnugo_level", level, "must be in 0..10 (GNU Go's levels), or -1 for none")
         if not -1.0 <= self.resign_threshold <= 1.0:
             raise ConfigError("resign_threshold", self.resign_threshold, "must be in [-1, 1] (-1: never resign)")
         if self.device == "cuda" and not torch.cuda.is_available():
@@ -286,8 +290,11 @@ class Evaluator:
             rollouts = mcts_player(mcts.rollout_evaluator(self.rng), self.sims, select=mcts.ucb1(1.0),
                                    leaves_per_round=cfg.leaves_per_round, opening_moves=cfg.eval_opening_moves)
             out["win_rate_vs_mcts"] = float((self._match(me, rollouts, cfg.eval_games) == 1).mean())
-        if cfg.env == "go" and cfg.gnugo_level >= 0:
-            out.update(self.against_gnugo(evaluate))
+        if cfg.env == "go":
+            for level in sorted({level for level in cfg.gnugo_level if level >= 0}):
+                out.update(self.against_gnugo(evaluate, level))
+            if any(k.startswith("gnugo_forfeits_") for k in out):
+                out["gnugo_forfeits"] = sum(v for k, v in out.items() if k.startswith("gnugo_forfeits_"))
         if self.minimax is not None:  # against perfect play the first move varies already: τ 0 from the start
             out.update(self.against_perfect_play(self._player(evaluate, opening_moves=0), evaluate))
         return out
@@ -315,14 +322,15 @@ class Evaluator:
                 "minimax_losses": int((scores == -1).sum()),
                 "value_sign_agreement": float((np.sign(v[decided]) == self._truth[decided]).mean())}
 
-    def against_gnugo(self, evaluate) -> dict:
-        """Games against GNU Go through GTP, refereed under our rules (recipes/gtp_referee.py): its win rate, and
-        the moves either side played that our rules refuse (forfeits; there should be none)."""
+    def against_gnugo(self, evaluate, level: int) -> dict:
+        """Games against GNU Go at ``level`` through GTP, refereed under our rules (recipes/gtp_referee.py): the
+        win rate, an Elo relative to GNU Go at that level, and the moves either side played that our rules refuse
+        (forfeits; there should be none)."""
         from modules.gtp import EngineClient, GTPClient, GTPEngine, gnugo_command
         from recipes.gtp_referee import play_game
 
         cfg = self.cfg
-        command = gnugo_command(cfg.gnugo_level, superko=cfg.ko == "positional")
+        command = gnugo_command(level, superko=cfg.ko == "positional")
         if not command:
             if not self.warned:
                 print("GNU Go is not installed (apt-get install -y gnugo, or scripts/setup.sh as root): "
@@ -334,7 +342,7 @@ class Evaluator:
                            seed=int(self.rng.integers(2**31)))
         wins, forfeits = 0, 0
         for i in range(cfg.gnugo_games):
-            ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{cfg.gnugo_level}")
+            ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{level}")
             try:
                 black, white = (ours, theirs) if i % 2 == 0 else (theirs, ours)
                 record = play_game(black, white, cfg.board_size, cfg.komi, cfg.ko, 3 * cfg.board_size ** 2)
@@ -344,11 +352,12 @@ class Evaluator:
             forfeits += record["result"].endswith("+F")
             if self.sgf_dir is not None:
                 self.sgf_dir.mkdir(parents=True, exist_ok=True)
-                (self.sgf_dir / f"eval{self.evaluations:04d}_gnugo_game{i}.sgf").write_text(record["sgf"])
+                (self.sgf_dir / f"eval{self.evaluations:04d}_gnugo{level}_game{i}.sgf").write_text(record["sgf"])
         n = cfg.gnugo_games
         # Elo relative to GNU Go at this level, from the win rate (½ a win added to each side: finite at 0 and n)
-        return {"win_rate_vs_gnugo": wins / max(n, 1), "elo_vs_gnugo": 400 * np.log10((wins + 0.5) / (n - wins + 0.5)),
-                "gnugo_forfeits": forfeits}
+        return {f"win_rate_vs_gnugo_level{level}": wins / max(n, 1),
+                f"elo_vs_gnugo_level{level}": 400 * np.log10((wins + 0.5) / (n - wins + 0.5)),
+                f"gnugo_forfeits_level{level}": forfeits}
 
     def state_dict(self) -> dict:
         return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state}

@@ -81,12 +81,12 @@ def test_a_self_play_actor_killed_with_sigkill_is_restarted_and_its_round_replay
 
 @pytest.mark.slow
 def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_ray, tmp_path):
-    """Go 9×9, small: self-play with resignation, learner steps, an evaluation (random player, GNU Go level 1 through
-    GTP with no illegal move); then the run directory is the GTP engine's --checkpoint."""
+    """Go 9×9, small: self-play with resignation, learner steps, an evaluation (random player, GNU Go levels 1 and 3
+    through GTP with no illegal move); then the run directory is the GTP engine's --checkpoint."""
     s = alphazero.train(alphazero.Config(env="go", num_actors=2, games_per_actor=2, num_simulations=8,
                                          num_blocks=1, filters=8, fc=8, batch_size=32, min_games=4,
                                          resign_threshold=-0.9, resign_after=10, total_frames=300, eval_every=300,
-                                         eval_games=2, gnugo_games=2, logger="none", quiet=True,
+                                         eval_games=2, gnugo_level=(1, 3), gnugo_games=2, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "go")))
     assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
     out = io.StringIO()
@@ -96,8 +96,9 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
     assert reply.startswith("= ") and reply[2:].strip().upper() not in ("", "RESIGN")
     if gnugo_path() is None:
         pytest.skip("GNU Go is not installed: scripts/setup.sh installs it as root (apt-get install -y gnugo)")
-    assert "final_eval_win_rate_vs_gnugo" in s and s["final_eval_gnugo_forfeits"] == 0  # no illegal move either way
-    assert len(list((tmp_path / "go" / "sgf").glob("eval*_gnugo_game*.sgf"))) == 2
+    assert {"final_eval_win_rate_vs_gnugo_level1", "final_eval_elo_vs_gnugo_level3"} <= set(s)
+    assert s["final_eval_gnugo_forfeits"] == 0  # no illegal move either way, at either level
+    assert len(list((tmp_path / "go" / "sgf").glob("eval*_gnugo[13]_game*.sgf"))) == 4
 
 
 def book_state(path, **sizes):
@@ -163,6 +164,17 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
     assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9
     assert s["final_eval_win_rate_vs_random"] >= 0.7  # a perfect player draws some games against a random one
+
+
+@pytest.mark.slow  # about 4 minutes on this machine
+def test_small_gomoku_from_scratch_beats_plain_mcts_with_as_many_simulations(local_ray, tmp_path):
+    """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (30k self-play positions), seed 0: the final network
+    with 32 simulations against plain MCTS with 32 random-rollout simulations, 50 games, colours alternating.
+    Measured on seeds 0-4 (README): WINRATES won."""
+    s = alphazero.train(alphazero.Config(board_size=6, win_length=4, seed=0, logger="none", quiet=True,
+                                         run_dir=str(tmp_path / "run")))
+    assert s["final_eval_win_rate_vs_mcts"] >= 0.7, s["eval_extras_history"]
+    assert s["final_eval_win_rate_vs_random"] >= 0.9
 
 
 @pytest.mark.slow  # two recipe processes, each starting its own Ray instance
