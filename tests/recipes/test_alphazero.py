@@ -170,7 +170,8 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
 def test_small_gomoku_from_scratch_beats_plain_mcts_with_as_many_simulations(local_ray, tmp_path):
     """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (30k self-play positions), seed 0: the final network
     with 32 simulations against plain MCTS with 32 random-rollout simulations, 50 games, colours alternating.
-    Measured on seeds 0-4 (README): WINRATES won."""
+    Measured on seeds 0-4 (README): won 88 / 80 / 90 / 86 / 84% (and 98-100% against a random player), in
+    3.7-4.4 minutes each."""
     s = alphazero.train(alphazero.Config(board_size=6, win_length=4, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["final_eval_win_rate_vs_mcts"] >= 0.7, s["eval_extras_history"]
