@@ -32,7 +32,6 @@ import argparse
 import copy
 import dataclasses
 import importlib
-import json
 import math
 import os
 import platform
@@ -47,7 +46,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from benchmarks.common import fmt, loadavg, log, source_state
+from benchmarks.common import fmt, loadavg, log, source_state, write_results
 from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
                                   time_per_call, timed_make_buffer)
 from envs.gym_envs import _atari, make_gym_env, require_discrete
@@ -437,9 +436,7 @@ def main(argv: list[str] | None = None) -> dict:
     if train is not None:
         out["ratio_to_raw"]["c"] = train["sps"] / base
         out["ratio_to_raw"]["c_learning_phase"] = train["learning_phase_sps"] / base
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False, default=str) + "\n")
-    print(f"\nwrote {args.out}")
+    write_results(args.out, out)
     return out
 
 

@@ -3,6 +3,7 @@ the median [min–max] formatting of their tables."""
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 import subprocess
@@ -78,3 +79,10 @@ def fmt_range(xs: list, spec: str = ".0f") -> str:
     if len(vals) < len(xs):
         s += f" ({len(vals)}/{len(xs)})"
     return s
+
+
+def write_results(path: Path, out: dict) -> None:
+    """A benchmark's results as JSON at ``path`` (its folder made if missing); says where on stdout."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=2, ensure_ascii=False, default=str) + "\n")
+    print(f"\nwrote {path}")

@@ -39,7 +39,6 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
-import json
 import math
 import os
 import platform
@@ -57,7 +56,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
+from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state, write_results,
                                true_next_obs)
 from modules.exploration import decay_epsilon
 from recipes.common.config import configure_process
@@ -762,9 +761,7 @@ def main(argv: list[str] | None = None) -> dict:
                       python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
         labels=labels, runs=runs, summary=agg, ratios=ratios, pieces=pieces,
         per_1000_frames={s: per_1000_frames(pieces[s], base_cfg) for s in pieces})
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False, default=str) + "\n")
-    print(f"\nwrote {args.out}")
+    write_results(args.out, out)
     return out
 
 

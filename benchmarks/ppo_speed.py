@@ -52,7 +52,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import os
 import platform
@@ -68,7 +67,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state,
+from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state, write_results,
                                true_next_obs)
 from envs.running_stats import RunningMeanStd
 from recipes.common.config import configure_process
@@ -684,9 +683,7 @@ def main(argv: list[str] | None = None) -> dict:
                       torch_threads=torch.get_num_threads(), torch=torch.__version__, gymnasium=gym.__version__,
                       python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
         labels=LABELS, runs=runs, summary=summary, ratios=ratios)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False, default=str) + "\n")
-    print(f"\nwrote {args.out}")
+    write_results(args.out, out)
     return out
 
 

@@ -29,7 +29,7 @@ class RunningMeanStd(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         """Merges the samples of ``x`` [..., *shape] (all leading dims are sample dims; an empty batch is a no-op)."""
-        x = x.reshape(-1, *self.mean.shape).to(torch.float64)
+        x = x.reshape(-1, *self.mean.shape).to(self.mean.device, torch.float64)
         if x.shape[0] == 0:
             return
         self.merge(x.shape[0], x.mean(0), x.var(0, unbiased=False))
@@ -38,8 +38,8 @@ class RunningMeanStd(nn.Module):
     def merge(self, n, mean: torch.Tensor, var: torch.Tensor) -> None:
         """Merges the statistics of n samples (their mean and variance), e.g. another RunningMeanStd's: what
         distributed actors send the learner (recipes/distributed_ppo.py)."""
-        n = torch.as_tensor(n, dtype=torch.float64)
-        mean, var = mean.to(torch.float64), var.to(torch.float64)
+        n = torch.as_tensor(n, dtype=torch.float64, device=self.mean.device)
+        mean, var = mean.to(self.mean.device, torch.float64), var.to(self.mean.device, torch.float64)
         total = self.count + n
         delta = mean - self.mean
         m2 = self.var * self.count + var * n + delta.pow(2) * self.count * n / total

@@ -234,7 +234,10 @@ def gnugo_path() -> str | None:
 
 
 def gnugo_command(level: int, superko: bool = True) -> list[str]:
-    """GNU Go as a GTP engine under area scoring, or ``[]`` when it is not installed (apt-get install -y gnugo)."""
+    """GNU Go as a GTP engine under area scoring, or ``[]`` when it is not installed (apt-get install -y gnugo).
+    ``--capture-all-dead``: it removes the dead stones of its opponent before it passes. Without it GNU Go passes
+    as soon as it judges the game over, and the referee's count of the board as it stands (Tromp-Taylor, no
+    dead-stone removal) credits the opponent's dead stones as alive: a lost game can be scored as won."""
     path = gnugo_path()
-    return [path, "--mode", "gtp", "--chinese-rules", "--level", str(level)] + (
+    return [path, "--mode", "gtp", "--chinese-rules", "--capture-all-dead", "--level", str(level)] + (
         ["--positional-superko"] if superko else []) if path else []

@@ -111,8 +111,9 @@ class RNDReward(TensorDictModuleBase):
         e = self.error(obs)  # [N, T]
         n, t = e.shape
         if self.running_return is None or self.running_return.shape[0] != n:
-            self.running_return = torch.zeros(n, dtype=torch.float64)
-        returns = torch.empty(n, t, dtype=torch.float64)
+            self.running_return = torch.zeros(n, dtype=torch.float64, device=e.device)
+        self.running_return = self.running_return.to(e.device)  # (a checkpoint is loaded on the CPU)
+        returns = torch.empty(n, t, dtype=torch.float64, device=e.device)
         for i in range(t):  # R_t = γ_int R_{t−1} + e_t, through episode ends (the intrinsic stream never ends)
             self.running_return = self.gamma * self.running_return + e[:, i]
             returns[:, i] = self.running_return

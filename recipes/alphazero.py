@@ -47,6 +47,7 @@ from modules.minimax import Minimax
 from modules.players import elo_update, mcts_player, play_match, random_player
 from modules.self_play import Resignation
 from recipes.common.config import check_int, check_positive, check_unit, main
+from recipes.common.device import resolve_device
 from recipes.common.learning import Attributes, LearningConfig, Trainer, gradient_step
 from recipes.common.ray_cluster import ray_session
 from recipes.common.ray_self_play import SelfPlaySource
@@ -158,8 +159,6 @@ class Config(LearningConfig):
     (-1: not)"""
     gnugo_games: int = 4
     """go: games against GNU Go at each level per evaluation, colours alternating"""
-    device: Literal["auto", "cpu", "cuda"] = "auto"
-    """where the learner and the actors' networks run; auto: cuda when there is one"""
     ray_address: str = ""
     """empty: start a local Ray instance on this machine's cores; auto or host:port: join a running cluster"""
 
@@ -206,8 +205,6 @@ class Config(LearningConfig):
                 raise ConfigError("gnugo_level", level, "must be in 0..10 (GNU Go's levels), or -1 for none")
         if not -1.0 <= self.resign_threshold <= 1.0:
             raise ConfigError("resign_threshold", self.resign_threshold, "must be in [-1, 1] (-1: never resign)")
-        if self.device == "cuda" and not torch.cuda.is_available():
-            raise ConfigError("device", self.device, "no CUDA device here; use auto or cpu")
 
 
 # --- the game and the network ------------------------------------------------------------------------------------
@@ -234,10 +231,6 @@ def initial_network(cfg: Config) -> AlphaZeroNet:
             raise ConfigError("init_from", cfg.init_from, f"is a network of other sizes; run with {diff}")
         net.load_state_dict(loaded.state_dict())
     return net
-
-
-def resolve_device(device: str) -> str:
-    return ("cuda" if torch.cuda.is_available() else "cpu") if device == "auto" else device
 
 
 # --- evaluation --------------------------------------------------------------------------------------------------
@@ -295,6 +288,7 @@ class Evaluator:
                 out.update(self.against_gnugo(evaluate, level))
             if any(k.startswith("gnugo_forfeits_") for k in out):
                 out["gnugo_forfeits"] = sum(v for k, v in out.items() if k.startswith("gnugo_forfeits_"))
+                out["gnugo_disputed"] = sum(v for k, v in out.items() if k.startswith("gnugo_disputed_"))
         if self.minimax is not None:  # against perfect play the first move varies already: τ 0 from the start
             out.update(self.against_perfect_play(self._player(evaluate, opening_moves=0), evaluate))
         return out
@@ -340,7 +334,7 @@ class Evaluator:
         engine = GTPEngine(evaluate, self.sims, board_size=cfg.board_size,
                            komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
                            seed=int(self.rng.integers(2**31)))
-        wins, forfeits = 0, 0
+        wins, forfeits, disputed = 0, 0, 0
         for i in range(cfg.gnugo_games):
             ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{level}")
             try:
@@ -350,6 +344,7 @@ class Evaluator:
                 theirs.close()
             wins += record["result"][:1] == ("B" if i % 2 == 0 else "W")
             forfeits += record["result"].endswith("+F")
+            disputed += bool(record["disputed_by"])  # GNU Go's own count names the other winner
             if self.sgf_dir is not None:
                 self.sgf_dir.mkdir(parents=True, exist_ok=True)
                 (self.sgf_dir / f"eval{self.evaluations:04d}_gnugo{level}_game{i}.sgf").write_text(record["sgf"])
@@ -357,7 +352,7 @@ class Evaluator:
         # Elo relative to GNU Go at this level, from the win rate (½ a win added to each side: finite at 0 and n)
         return {f"win_rate_vs_gnugo_level{level}": wins / max(n, 1),
                 f"elo_vs_gnugo_level{level}": 400 * np.log10((wins + 0.5) / (n - wins + 0.5)),
-                f"gnugo_forfeits_level{level}": forfeits}
+                f"gnugo_forfeits_level{level}": forfeits, f"gnugo_disputed_level{level}": disputed}
 
     def state_dict(self) -> dict:
         return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state}

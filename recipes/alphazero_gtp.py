@@ -3,7 +3,7 @@
     python -m recipes.alphazero_gtp                                   # uniform prior, zero value: search alone
     python -m recipes.alphazero_gtp --checkpoint net.pt --num-simulations 400
     gogui -program "python -m recipes.alphazero_gtp"                  # play it in GoGui
-    python -m recipes.gtp_referee --white "gnugo --mode gtp --chinese-rules --level 1"   # against GNU Go
+    python -m recipes.gtp_referee --white "gnugo --mode gtp --chinese-rules --capture-all-dead --level 1"   # GNU Go
 
 It reads GTP commands on stdin and writes only GTP responses on stdout (logs go to stderr). Commands:
 protocol_version, name, version, known_command, list_commands, boardsize, clear_board, komi, play, genmove, undo,

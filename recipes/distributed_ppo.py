@@ -33,6 +33,7 @@ from modules.pg_losses import ReturnScaler
 from recipes import ppo
 from recipes.common.collector_source import ReturnEvaluator
 from recipes.common.config import check_int, main
+from recipes.common.device import resolve_device, to_device
 from recipes.common.learning import Trainer, anneal_lr
 from recipes.common.on_policy import (env_kwargs, make_env, make_eval_policy, make_networks, make_optimizer,
                                       require_action_space, uses_obs_norm)
@@ -89,6 +90,9 @@ class Config(ppo.Config):
             raise ConfigError("num_envs", self.num_envs, f"is num_actors × envs_per_actor = "
                               f"{self.num_actors * self.envs_per_actor} here (leave it out)")
         super().validate()
+        if self.num_learners > 1 and resolve_device(self.device).type != "cpu":
+            raise ConfigError("device", self.device, f"with --num-learners {self.num_learners}: data-parallel "
+                              "learners run on the CPU (gloo) so far; use --device cpu, or one learner on the GPU")
 
 
 def make_actor_env(cfg: Config, index: int, **options):
@@ -103,7 +107,10 @@ def learner_parts(cfg: Config, make_loss=ppo.make_loss, make_networks=make_netwo
     """The learner's evaluation envs, π_θ, V_w, loss and optimiser (a data-parallel replica builds the same)."""
     eval_env = make_env(cfg, train=False)  # the learner's envs: evaluation only (and the networks' specs)
     actor, value = make_networks(cfg, eval_env)  # π_θ(a|s), V_w(s)
-    loss_module = make_loss(cfg, actor, value)
+    device = resolve_device(cfg.device)  # the learner's; actors act on their CPUs
+    for net in (actor, value):  # before the loss, so that the loss's parameters are the published policy's
+        net.to(device)
+    loss_module = make_loss(cfg, actor, value).to(device)
     return eval_env, actor, value, loss_module, make_optimizer(cfg, loss_module, actor, value)
 
 
@@ -122,8 +129,9 @@ def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_lo
     base_lrs = [group["lr"] for group in optim.param_groups]
     obs_norm = find_transform(eval_env, RunningObsNorm)  # frozen: holds the statistics merged from all actors
     scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
+    device = resolve_device(cfg.device)
     evaluate = ReturnEvaluator(make_eval_policy(cfg, actor), eval_env, episodes=cfg.eval_episodes, seed=cfg.seed,
-                               video=cfg.save_video)
+                               video=cfg.save_video, device=device)
 
     with (ray_session(cfg.ray_address, quiet=cfg.quiet),
           Trainer(recipe, cfg, evaluate=evaluate, curves=curves) as tr):
@@ -148,6 +156,7 @@ def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_lo
                     data["next", "reward"] = scaler(data["next", "reward"], data["next", "done"])
                 if cfg.lr_anneal:
                     anneal_lr(optim, base_lrs, tr.frames, cfg.total_frames)
+                data = to_device(data, device)
                 if learners is None:
                     out = update(cfg, data, loss_module, optim, tr.frames, check=count_step)
                 else:

@@ -36,6 +36,7 @@ from modules.exploration import decay_epsilon
 from modules.networks import mlp_q_net, nature_cnn
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit, main
+from recipes.common.device import resolve_device, to_device
 from recipes.common.learning import Attributes, LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
@@ -209,8 +210,9 @@ def make_eval_policy(cfg: Config, actor, eval_env):
 
 
 def make_collector(cfg: Config, env, policy, on_restart=()):
-    """The data source: a TorchRL Collector, frames_per_batch frames per batch."""
-    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
+    """The data source: a TorchRL Collector, frames_per_batch frames per batch (acting on --device)."""
+    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart,
+                           device=resolve_device(cfg.device))
 
 
 def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
@@ -226,12 +228,13 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     num_actions = require_discrete(cfg.env, recipe)
     seed_everything(cfg.seed)
     atari = is_atari(cfg.env)
+    device = resolve_device(cfg.device)  # θ, θ⁻ and the updates; the envs step on the CPU
     env, eval_env = make_env(cfg), make_env(cfg, train=False)
 
     in_key = "pixels" if atari else "observation"
-    actor = make_actor(cfg, env, num_actions, make_network)  # a = argmax_a Q(s, a; θ)
+    actor = make_actor(cfg, env, num_actions, make_network).to(device)  # a = argmax_a Q(s, a; θ)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
-                            annealing_num_steps=cfg.epsilon_decay_frames)
+                            annealing_num_steps=cfg.epsilon_decay_frames).to(device)
     policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy
     eval_policy = make_eval_policy(cfg, actor, eval_env)
     loss_module = make_loss(cfg, actor)
@@ -243,7 +246,8 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
         if cfg.target_network else None
     optim = make_optimizer(cfg, loss_module.parameters())
     base_lrs = [group["lr"] for group in optim.param_groups]
-    evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video)
+    evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video,
+                               device=device)
 
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30) as tr:
         buffer = make_buffer(cfg, tr.dir) if cfg.replay else None  # D
@@ -264,6 +268,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
             batches = draw_minibatches(buffer, cfg.batch_size, updates_per_batch) if buffer is not None else [
                 data.reshape(-1)]  # no replay: learn from the latest transitions
             for sample in batches:
+                sample = to_device(sample, device)
                 # ---- the update: θ ← θ − lr ∇θ (y − Q(s, a; θ))² on a minibatch ----------------------
                 loss = loss_module(sample)["loss"]
                 tr.check_finite(loss)

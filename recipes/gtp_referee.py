@@ -2,12 +2,14 @@
 
     python -m recipes.gtp_referee                                   # ours (search alone) vs GNU Go level 1
     python -m recipes.gtp_referee --games 10 --alternate --black "python -m recipes.alphazero_gtp --checkpoint net.pt"
-    python -m recipes.gtp_referee --white "gnugo --mode gtp --chinese-rules --level 10 --positional-superko"
+    python -m recipes.gtp_referee --white "gnugo --mode gtp --chinese-rules --capture-all-dead --level 10 --positional-superko"
 
 Each move an engine generates is checked against our rules (envs/board/go.py: positional superko by default,
 suicide illegal) before the other engine is told it; an illegal or unreadable move loses the game on the spot
 (result "B+F"/"W+F", the offending move named). Games end at two passes, a resignation, or --max-moves, and are
-scored by Tromp-Taylor area counting with --komi (GNU Go's own final_score judges dead stones, so it is not used).
+scored by Tromp-Taylor area counting with --komi; each engine's own final_score is recorded beside it, and a game
+whose winner an engine disputes is flagged (GNU Go judges dead stones where Tromp-Taylor counts the board as it
+stands: run it with --capture-all-dead, as below, so that it clears dead stones before it passes).
 Every game's SGF and a summary.json go to --out-dir. GNU Go comes from Debian's ``gnugo`` package (the README's
 setup installs it); it lives in /usr/games, which need not be on PATH.
 """
@@ -27,7 +29,7 @@ from envs.errors import ConfigError
 from recipes.common.config import check_int, main
 
 OURS = "python -m recipes.alphazero_gtp --num-simulations 64"
-GNUGO = "gnugo --mode gtp --chinese-rules --level 1 --positional-superko"
+GNUGO = "gnugo --mode gtp --chinese-rules --capture-all-dead --level 1 --positional-superko"
 
 
 @dataclass
@@ -114,10 +116,18 @@ def play_game(black, white, size: int, komi: float, ko: str, max_moves: int) -> 
             break
     if result is None and game.move_count[0] >= game.max_moves and game.passes[0] < 2:
         reason = f"move limit {game.max_moves}"
+    engine_scores, disputed_by = {}, []
     if result is None:
         result = score_string(float(game.score()[0]))
-    return {"result": result, "reason": reason, "moves": int(game.move_count[0]),
-            "sgf": game.sgf(0, black=black.name, white=white.name, result=result)}
+        for c in (black, white):  # what each engine makes of the end position (GNU Go removes dead stones)
+            try:
+                engine_scores[c.name] = c.send("final_score").strip()
+            except GTPError:
+                continue  # final_score is optional in GTP
+            if engine_scores[c.name][:1].upper() != result[:1]:
+                disputed_by.append(c.name)
+    return {"result": result, "reason": reason, "moves": int(game.move_count[0]), "engine_scores": engine_scores,
+            "disputed_by": disputed_by, "sgf": game.sgf(0, black=black.name, white=white.name, result=result)}
 
 
 def referee(cfg: Config) -> dict:

@@ -39,9 +39,10 @@ episodes; our runs are independent. About 13 s.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Literal
+from typing import Annotated, ClassVar, Literal
 
 import torch
+import tyro
 from tensordict.nn import TensorDictSequential
 from torchrl.modules import EGreedyModule, QValueActor
 
@@ -104,6 +105,7 @@ class Config(LearningConfig):
     """finite MDPs: episodes still running after this many steps are cut"""
     total_frames: int = 200_000
     eval_every: int = 10_000
+    device: Annotated[Literal["auto", "cpu", "cuda"], tyro.conf.Suppress] = "cpu"  # w is updated in place, on the CPU
 
     PRESETS: ClassVar = {"cpu": {"finite MDP": FINITE}, "book": {"finite MDP": FINITE, "gymnasium": BOOK_CARTPOLE}}
 

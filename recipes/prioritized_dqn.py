@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from torchrl.data import TensorDictPrioritizedReplayBuffer
 
 from envs.gym_envs import is_atari
@@ -61,7 +62,7 @@ def draw_minibatches(buffer, batch_size: int, k: int):
 def update_priorities(cfg: Config, buffer, sample, frames: int) -> None:
     """p_i ← |δ_i| for the sampled transitions (DQNLoss wrote δ² into "td_error"); anneal β toward 1."""
     sample.set("td_error", sample.get("td_error").sqrt())
-    buffer.update_tensordict_priority(sample)
+    buffer.update_tensordict_priority(sample if sample.device in (None, torch.device("cpu")) else sample.cpu())
     buffer.sampler.beta = cfg.beta_start + min(1.0, frames / cfg.beta_frames) * (1.0 - cfg.beta_start)
 
 

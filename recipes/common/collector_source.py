@@ -35,10 +35,14 @@ def episode_seed(seed: int, frames: int) -> int:
 class CollectorSource:
     """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env."""
 
-    def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=()):
+    def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=(),
+                 device: torch.device | None = None):
         self.env, self.seed, self.on_restart = env, seed, list(on_restart)
+        # a policy on a GPU acts there; the env steps on the CPU, and batches come back on the CPU
+        devices = {} if device is None or device.type == "cpu" else dict(policy_device=device, env_device="cpu",
+                                                                          storing_device="cpu")
         self.collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
-                                   auto_register_policy_transforms=False)
+                                   auto_register_policy_transforms=False, **devices)
         self._iter = None
         self._frames = 0
         self.restart(0)
@@ -95,14 +99,17 @@ EPISODE_STATS = ("rooms_visited",)  # per-episode counters an env may report (Mo
 
 @torch.no_grad()
 def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None,
-             stats: dict | None = None) -> list[float]:
+             stats: dict | None = None, device: torch.device | None = None) -> list[float]:
     """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
 
     ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
     untouched (an ε > 0 evaluation policy and the env's seeding draw from a forked stream), so how
     often a run evaluates never changes its training. ``video`` collects env 0's frames; ``stats`` gets the
-    episodes' final values of the EPISODE_STATS the env reports.
+    episodes' final values of the EPISODE_STATS the env reports. ``device``: where the policy's parameters are
+    (its input goes there, the action comes back to the CPU env).
     """
+    if device is not None and device.type != "cpu":
+        policy = on_device(policy, device)
     returns = torch.full((episodes,), float("nan"))
     finished = torch.zeros(episodes, dtype=torch.bool)
     # Inside the fork: TorchRL's set_seed and reset draw from the global RNG, which training owns.
@@ -126,22 +133,30 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
     return returns.tolist()
 
 
+def on_device(policy, device: torch.device):
+    """``policy`` acting on CPU env steps: the step goes to ``device``, the action comes back to the CPU."""
+    def act(td):
+        return policy(td.to(device)).to("cpu")
+    return act
+
+
 class ReturnEvaluator:
     """The run loop's ``evaluate``: mean, min and max return of ``episodes`` deterministic episodes.
 
     Evaluation k is seeded by (seed, k), so evaluations differ from each other but a resumed run repeats them.
     ``before()`` runs first (e.g. to give the evaluation env the training observation statistics)."""
 
-    def __init__(self, policy, env, *, episodes: int, seed: int, video: bool = False, before=None):
+    def __init__(self, policy, env, *, episodes: int, seed: int, video: bool = False, before=None,
+                 device: torch.device | None = None):
         self.policy, self.env, self.episodes, self.seed = policy, env, episodes, seed
-        self.video, self.before = video, before
+        self.video, self.before, self.device = video, before, device
 
     def __call__(self, k: int) -> dict:
         if self.before is not None:
             self.before()
         frames, stats = [] if self.video else None, {}
         returns = evaluate(self.policy, self.env, self.episodes, seed=self.seed * 1_000_003 + 7_919 * (k + 1),
-                           video=frames, stats=stats)
+                           video=frames, stats=stats, device=self.device)
         out = {"return": float(np.mean(returns)), "return_min": min(returns), "return_max": max(returns)}
         out.update({key: float(v.mean()) for key, v in stats.items()})  # e.g. rooms visited per episode
         if frames:

@@ -36,6 +36,7 @@ import torch
 from envs.errors import ConfigError, TrainingError
 from recipes.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from recipes.common.config import RUN_CONTROL, RunConfig, check_int, resolved
+from recipes.common.device import Device, check_device
 from recipes.common.run import Run
 
 
@@ -62,11 +63,14 @@ class LearningConfig(RunConfig):
     """record the first episode of each evaluation to <run-dir>/videos/*.mp4 (and to wandb)"""
     stop_return: float | None = None
     """stop early once an evaluation's mean return reaches this (e.g. 475 on CartPole-v1); none: use the budget"""
+    device: Device = "auto"
+    """where networks, losses and updates run (envs always step on the CPU); auto: cuda when there is one"""
 
     def validate(self) -> None:
         super().validate()
         for name in ("total_frames", "num_envs", "eval_every", "eval_episodes", "checkpoint_every"):
             check_int(self, name)
+        check_device(self)
 
 
 class NonFiniteLoss(TrainingError):
@@ -74,13 +78,18 @@ class NonFiniteLoss(TrainingError):
 
 
 def _rng_state() -> dict:
-    return {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    state = {"torch": torch.get_rng_state(), "numpy": np.random.get_state(), "python": random.getstate()}
+    if torch.cuda.is_available() and torch.cuda.is_initialized():  # --device cuda: ε-greedy draws on the GPU
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
 
 
 def _set_rng_state(state: dict) -> None:
     torch.set_rng_state(state["torch"])
     np.random.set_state(state["numpy"])
     random.setstate(state["python"])
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
 
 
 def gradient_step(optim: torch.optim.Optimizer, loss: torch.Tensor, params, max_grad_norm: float | None) -> None:

@@ -29,6 +29,7 @@ from modules.pg_losses import ReturnScaler
 from modules.policies import make_actor_critic
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit
+from recipes.common.device import resolve_device, to_device
 from recipes.common.learning import LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
@@ -209,8 +210,9 @@ def make_eval_policy(cfg: PGConfig, actor):
 
 
 def make_collector(cfg: PGConfig, env, policy, on_restart=()):
-    """The data source: a TorchRL Collector, num_envs × T frames per batch."""
-    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart)
+    """The data source: a TorchRL Collector, num_envs × T frames per batch (acting on --device)."""
+    return CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed, on_restart=on_restart,
+                           device=resolve_device(cfg.device))
 
 
 def estimate_advantage(cfg: PGConfig, data, loss) -> None:
@@ -277,10 +279,14 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     require_action_space(cfg.env, recipe, continuous_only=continuous_only)
     seed_everything(cfg.seed)
     atari = is_atari(cfg.env)
+    device = resolve_device(cfg.device)  # θ, w and the updates; the envs step on the CPU
     env, eval_env = make_env(cfg), make_env(cfg, train=False)
 
     actor, value = make_networks(cfg, env, critic=critic)  # π_θ(a|s), V_w(s)
-    loss_module = make_loss(cfg, actor, value)
+    actor.to(device)  # before the loss is built, so that the loss's parameters are the acting policy's
+    if value is not None:
+        value.to(device)
+    loss_module = make_loss(cfg, actor, value).to(device)  # (and what else the loss owns, e.g. RND's networks)
     if atari and hasattr(loss_module, "set_keys"):  # TorchRL losses: a lost life ends the episode for learning
         loss_module.set_keys(done="end_of_life", terminated="life_lost")  # (only); the score counts whole games
     optim = make_optimizer(cfg, loss_module, actor, value)
@@ -289,7 +295,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     scaler = ReturnScaler(cfg.gamma) if cfg.reward_norm else None
     base_lrs = [group["lr"] for group in optim.param_groups]
     evaluate = ReturnEvaluator(eval_policy, eval_env, episodes=cfg.eval_episodes, seed=cfg.seed, video=cfg.save_video,
-                               before=lambda: sync_obs_norm(env, eval_env))
+                               before=lambda: sync_obs_norm(env, eval_env), device=device)
 
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30, curves=curves) as tr:
         # an env restarted at a resume (one that cannot be saved) drops the unfinished episodes and returns
@@ -310,6 +316,7 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
                     continue
             if atari:
                 data["next", "end_of_life"] = data["next", "done"] | data["next", "life_lost"]
+            data = to_device(data, device)
             if prepare is not None:
                 prepare(cfg, data, loss_module)
             if before_update is not None:

@@ -121,7 +121,7 @@ class RaySource:
     def publish(self) -> None:
         """θ into the object store, once per iteration; every actor fetches it for its next rollout."""
         t0 = time.perf_counter()
-        self.weights_ref = ray.put(TensorDict.from_module(self.policy).data.clone())
+        self.weights_ref = ray.put(TensorDict.from_module(self.policy).data.to("cpu").clone())  # actors act on CPUs
         self.timing["put_s"] += time.perf_counter() - t0
 
     def _rollout(self, i: int):

@@ -89,7 +89,10 @@ class SelfPlaySource:
 
     def __init__(self, cfg, make_game, make_network, *, network: torch.nn.Module, resignation: Resignation,
                  device: str = "cpu"):
-        worker = ray.remote(SelfPlayWorker).options(**actor_options(cfg.num_actors))
+        options = actor_options(cfg.num_actors)
+        if torch.device(device).type == "cuda":  # Ray hides GPUs from actors that ask for none: they share them
+            options["num_gpus"] = min(1.0, ray.cluster_resources().get("GPU", 0.0) / cfg.num_actors)
+        worker = ray.remote(SelfPlayWorker).options(**options)
         self.workers = [worker.remote(cfg, i, make_game, make_network, device) for i in range(cfg.num_actors)]
         self.network, self.resignation = network, resignation
         self.pending: Round | None = None

@@ -98,6 +98,7 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
         pytest.skip("GNU Go is not installed: scripts/setup.sh installs it as root (apt-get install -y gnugo)")
     assert {"final_eval_win_rate_vs_gnugo_level1", "final_eval_elo_vs_gnugo_level3"} <= set(s)
     assert s["final_eval_gnugo_forfeits"] == 0  # no illegal move either way, at either level
+    assert s["final_eval_gnugo_disputed"] in range(5)  # games whose winner GNU Go's own count disputes (4 games)
     assert len(list((tmp_path / "go" / "sgf").glob("eval*_gnugo[13]_game*.sgf"))) == 4
 
 

@@ -99,7 +99,7 @@ def test_the_book_layout_loads_with_its_sizes_read_from_the_state_dict():
 @needs_gnugo
 def test_a_full_game_against_gnu_go_finishes_with_no_illegal_move(tmp_path):
     proc = run(["recipes.gtp_referee", "--black", "python -m recipes.alphazero_gtp --num-simulations 16",
-                "--white", "gnugo --mode gtp --chinese-rules --level 1 --positional-superko",
+                "--white", "gnugo --mode gtp --chinese-rules --capture-all-dead --level 1 --positional-superko",
                 "--out-dir", str(tmp_path)])
     assert proc.returncode == 0, proc.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -107,6 +107,8 @@ def test_a_full_game_against_gnu_go_finishes_with_no_illegal_move(tmp_path):
     assert game["reason"] in ("two passes", "GNU Go resigned", "move limit 243"), game
     assert game["result"][-1] not in "FV" and "Void" not in game["result"], game  # no forfeit, no disagreement
     assert game["result"][0] in "BW" and game["moves"] > 20
+    if game["reason"] == "two passes":  # GNU Go's own count (dead stones judged) names the same winner
+        assert set(game["engine_scores"]) == {"GNU Go", "art-of-rl-alphazero"} and game["disputed_by"] == [], game
     sgf = (tmp_path / "game_001.sgf").read_text()
     assert sgf.startswith("(;FF[4]GM[1]SZ[9]") and "PW[GNU Go]" in sgf and f"RE[{game['result']}]" in sgf
     assert sgf.count(";B[") + sgf.count(";W[") == game["moves"]
