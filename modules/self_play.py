@@ -92,6 +92,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                 resigned |= quit_now
         game.step(actions, where=~game.done)
         tree = mcts.advance(tree, actions, game)
+        tree.terminal[game.done, 0] = True  # a resigned game's root: no more search (its tree would grow unchecked)
     winners = game.winner.astype(np.int64)
     games = np.concatenate(record["game"])
     order = np.argsort(games, kind="stable")  # game by game, each in move order

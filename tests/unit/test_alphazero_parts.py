@@ -102,6 +102,25 @@ def test_resignation_bookkeeping():
     assert cal.calibrate([-1.0] * 100) == -0.99  # kept in [−0.99, −0.5]
 
 
+def test_a_resigned_game_is_searched_no_more(monkeypatch):
+    """Its tree stops at the resignation; searched on, it grew with every move (tree reuse keeps the chosen
+    child's subtree) until a Go 9×9 run's tree overflowed."""
+    searched = []  # per move: which games' roots the search would still expand
+    real = mcts.search
+
+    def search(tree, *args, **kwargs):
+        searched.append(~tree.terminal[:, 0].copy())
+        return real(tree, *args, **kwargs)
+
+    monkeypatch.setattr("modules.self_play.mcts.search", search)
+    out = play_games(Go(16, 5, max_moves=30), white_despairs, num_simulations=8, rng=np.random.default_rng(1),
+                     resignation=Resignation(threshold=-0.5, after_moves=6, playout_fraction=0.5))
+    r = np.flatnonzero(out.resigned)
+    assert len(r) and len(searched) > 7
+    for move, live in enumerate(searched):
+        assert not live[r[out.lengths[r] < move]].any(), move  # after the search that resigned it: left alone
+
+
 def test_positions_and_outcomes_of_self_play():
     out = play_games(Gomoku(16, 3, 3), mcts.uniform_evaluator, num_simulations=16, rng=np.random.default_rng(0))
     P = out.positions.shape[0]
