@@ -67,7 +67,7 @@ BOOK = {
 # Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all)
 CPU = {
     "go": dict(num_blocks=4, filters=32, fc=64, num_simulations=48, batch_size=256, replay_capacity=200_000,
-               min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9,
+               min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9, pass_after=-1,
                total_frames=200_000, eval_every=20_000, checkpoint_every=20_000, eval_games=8),
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
@@ -118,6 +118,10 @@ class Config(LearningConfig):
     """go: resign when the root value is below this after --resign-after moves (the book: -0.88; -1: never)"""
     resign_after: int = 40
     """go: moves before resignation is allowed (the book: 40)"""
+    pass_after: int = 0
+    """go: the search considers a pass only from this move on, unless nothing else is legal, in self-play and in
+    evaluation (0: any time, as the book; -1: half the board's points, the CPU preset's: else a small net learns
+    that white wins by passing)"""
     resign_playout_fraction: float = 0.1
     """go: fraction of games that never resign, whose winners calibrate the threshold to 5% false positives"""
     # --- network and learner ----------------------------------------------------------------------------------
@@ -177,6 +181,8 @@ class Config(LearningConfig):
         if isinstance(self.gnugo_level, int):  # one level (and config.json of runs from before levels were a list)
             self.gnugo_level = (self.gnugo_level,)
         super().__post_init__()
+        if self.pass_after == -1:  # resolved here, so that config.json records the move
+            self.pass_after = self.board_size ** 2 // 2
 
     def env_family(self) -> str:
         if self.env == "gomoku" and self.board_size <= 7:
@@ -191,7 +197,7 @@ class Config(LearningConfig):
                      "fc", "batch_size", "replay_capacity", "eval_games", "board_size"):
             check_int(self, name)
         for name in ("opening_moves", "resign_after", "min_games", "eval_simulations", "eval_opening_moves",
-                     "padding", "gnugo_games"):
+                     "padding", "gnugo_games", "pass_after"):
             check_int(self, name, lo=0)
         check_positive(self, "lr")
         check_positive(self, "sample_reuse")
@@ -258,7 +264,8 @@ class Evaluator:
     def _player(self, evaluate, opening_moves: int | None = None):
         cfg = self.cfg
         return mcts_player(evaluate, self.sims, leaves_per_round=cfg.leaves_per_round,
-                           opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves)
+                           opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
+                           pass_after=cfg.pass_after if cfg.env == "go" else 0)
 
     def _match(self, me, opponent, games: int) -> np.ndarray:
         """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""
@@ -333,7 +340,7 @@ class Evaluator:
             return {}
         engine = GTPEngine(evaluate, self.sims, board_size=cfg.board_size,
                            komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
-                           seed=int(self.rng.integers(2**31)))
+                           seed=int(self.rng.integers(2**31)), pass_after=cfg.pass_after)
         wins, forfeits, disputed = 0, 0, 0
         for i in range(cfg.gnugo_games):
             ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{level}")

@@ -45,6 +45,9 @@ class Config:
     """leaves evaluated per network call, kept apart by virtual loss (the book: 8)"""
     resign_threshold: float = -0.9
     """with a network: resign when the root value is below this (−1 never resigns)"""
+    pass_after: int = 0
+    """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after; the
+    CPU preset trains with 40); the opponent may pass any time"""
     seed: int = 0
     """random seed (breaks ties between equally visited moves)"""
     device: str = "cpu"
@@ -54,6 +57,7 @@ class Config:
         check_int(self, "num_simulations")
         check_int(self, "leaves_per_round")
         check_int(self, "seed", lo=0)
+        check_int(self, "pass_after", lo=0)
         if not 2 <= self.board_size <= 25:
             raise ConfigError("board_size", self.board_size, "must be an integer in 2..25")
         if not -1.0 <= self.resign_threshold <= 1.0:
@@ -84,7 +88,7 @@ def serve(cfg: Config, stdin=None, stdout=None) -> None:
                                                   cfg.device), True
     engine = GTPEngine(evaluate, cfg.num_simulations, board_size=cfg.board_size, komi=cfg.komi, ko=cfg.ko,
                        leaves_per_round=cfg.leaves_per_round, has_network=has_network,
-                       resign_threshold=cfg.resign_threshold, seed=cfg.seed)
+                       resign_threshold=cfg.resign_threshold, seed=cfg.seed, pass_after=cfg.pass_after)
     stdin = sys.stdin if stdin is None else stdin
     stdout = GTP_OUT if stdout is None else stdout
     for line in stdin:

@@ -110,6 +110,24 @@ def test_go_search_passes_only_when_it_is_legal_and_ends_games():
     assert g.done.all() and set(winners.tolist()) <= {-1, 1}
 
 
+def pass_loving(states):
+    """A prior of 0.9 on the pass (what a small Go net learns early in self-play), value 0."""
+    legal = states.legal_mask().astype(np.float32)
+    prior = 0.1 * legal / legal.sum(-1, keepdims=True)
+    prior[:, states.pass_action] += 0.9
+    return prior, np.zeros(states.num_games, np.float32)
+
+
+def test_pass_after_keeps_the_search_from_passing_early():
+    g = Go(2, 5)
+    g.step(g.random_actions(np.random.default_rng(0)))  # one move in: move 1
+    for pass_after, searched in ((0, True), (1, True), (10, False)):
+        tree = mcts.new_tree(g, 64, pass_after=pass_after)
+        mcts.search(tree, pass_loving, 32)
+        assert (tree.root_visits()[:, g.pass_action] > 0).all() == searched, pass_after
+        assert tree.legal[:, 0, g.pass_action].all() == searched
+
+
 def test_temperature_one_samples_by_visits_and_zero_takes_the_most_visited():
     g = Gomoku(2, 3, 3)
     tree = mcts.new_tree(g, 4)
