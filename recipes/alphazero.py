@@ -265,7 +265,7 @@ class Evaluator:
         cfg = self.cfg
         return mcts_player(evaluate, self.sims, leaves_per_round=cfg.leaves_per_round,
                            opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
-                           pass_after=cfg.pass_after if cfg.env == "go" else 0)
+                           pass_after=cfg.pass_after)
 
     def _match(self, me, opponent, games: int) -> np.ndarray:
         """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""

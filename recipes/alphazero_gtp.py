@@ -46,8 +46,8 @@ class Config:
     resign_threshold: float = -0.9
     """with a network: resign when the root value is below this (−1 never resigns)"""
     pass_after: int = 0
-    """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after; the
-    CPU preset trains with 40); the opponent may pass any time"""
+    """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after; its
+    CPU preset trains with half the board's points, 40 on 9×9); the opponent may pass any time"""
     seed: int = 0
     """random seed (breaks ties between equally visited moves)"""
     device: str = "cpu"

@@ -57,6 +57,7 @@ from modules.tile_coding import tile_coded_q
 from recipes.common.config import check_int, check_positive, check_unit, main
 from envs.errors import ConfigError
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
+from recipes.common.device import Device
 from recipes.common.learning import LearningConfig, Trainer, linear_decay
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
@@ -105,7 +106,7 @@ class Config(LearningConfig):
     """finite MDPs: episodes still running after this many steps are cut"""
     total_frames: int = 200_000
     eval_every: int = 10_000
-    device: Annotated[Literal["auto", "cpu", "cuda"], tyro.conf.Suppress] = "cpu"  # w is updated in place, on the CPU
+    device: Annotated[Device, tyro.conf.Suppress] = "cpu"  # w is updated in place, on the CPU
 
     PRESETS: ClassVar = {"cpu": {"finite MDP": FINITE}, "book": {"finite MDP": FINITE, "gymnasium": BOOK_CARTPOLE}}
 

@@ -11,14 +11,13 @@ bit for bit, as the recipes did before they had the option.
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Literal, get_args
 
 import torch
 
 from envs.errors import ConfigError
 
 Device = Literal["auto", "cpu", "cuda"]
-
 
 
 def resolve_device(name: str) -> torch.device:
@@ -30,12 +29,12 @@ def resolve_device(name: str) -> torch.device:
 
 def check_device(cfg) -> None:
     """A ConfigError naming --device when it asks for a GPU that is not there."""
-    if cfg.device not in ("auto", "cpu", "cuda"):
-        raise ConfigError("device", cfg.device, "must be one of auto, cpu, cuda")
+    if cfg.device not in get_args(Device):
+        raise ConfigError("device", cfg.device, f"must be one of {', '.join(get_args(Device))}")
     if cfg.device == "cuda" and not torch.cuda.is_available():
         raise ConfigError("device", cfg.device, "no CUDA device here (torch.cuda.is_available() is False); use auto or cpu")
 
 
 def to_device(td, device: torch.device):
-    """``td`` on ``device`` (itself when it is there already, as every batch is on the CPU)."""
+    """``td`` on ``device``; on the CPU ``td`` itself (every batch comes from the CPU)."""
     return td if device.type == "cpu" else td.to(device, non_blocking=True)
