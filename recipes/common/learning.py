@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import dataclasses
 import random
 import time
 from dataclasses import dataclass
@@ -195,8 +196,10 @@ class Trainer:
             saved = torch.load(path, map_location="cpu", weights_only=False)["meta"]["config"]
         except CheckpointError as e:
             raise ConfigError("resume", self.cfg.resume, str(e)) from None
-        diff = [f"--{k.replace('_', '-')} {saved.get(k)!r} (this run: {v!r})" for k, v in meta["config"].items()
-                if saved.get(k) != v]
+        # an option the saved run did not have (a newer version's) counts as its default: the run did without it
+        defaults = {f.name: f.default for f in dataclasses.fields(self.cfg) if f.default is not dataclasses.MISSING}
+        was = {k: saved.get(k, defaults.get(k)) for k in meta["config"]}
+        diff = [f"--{k.replace('_', '-')} {was[k]!r} (this run: {v!r})" for k, v in meta["config"].items() if was[k] != v]
         if diff:
             raise ConfigError("resume", self.cfg.resume, "was run with other options: " + ", ".join(diff))
         return state

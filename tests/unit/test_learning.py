@@ -313,6 +313,22 @@ def test_resume_refuses_other_hyperparameters_naming_them(run_copy, changes, fla
     assert "other options" in str(e.value) and flag in str(e.value)
 
 
+def _drop_saved_option(run_dir, name):
+    """The checkpoint as an older version wrote it, before option ``name`` existed."""
+    path = run_dir / "checkpoint.pt"
+    blob = torch.load(path, map_location="cpu", weights_only=False)
+    del blob["meta"]["config"][name]
+    torch.save(blob, path)
+
+
+def test_resume_of_a_run_from_before_an_option_existed_takes_the_option_at_its_default(run_copy):
+    _drop_saved_option(run_copy, "max_grad_norm")
+    assert resume(run_copy, total_frames=320)["frames"] == 320  # the old run did without it: as the default
+    _drop_saved_option(run_copy, "max_grad_norm")  # (the resumed run saved it again)
+    with pytest.raises(ConfigError, match="--max-grad-norm 10.0"):
+        resume(run_copy, max_grad_norm=1.0)  # a value other than the default is another run's
+
+
 def test_resume_allows_more_frames_and_other_run_control_options(run_copy):
     summary = resume(run_copy, total_frames=320, eval_every=256)
     assert summary["frames"] == 320
