@@ -28,9 +28,11 @@ class GTPError(ValueError):
 class GTPEngine:
     def __init__(self, evaluate=mcts.uniform_evaluator, num_simulations: int = 200, *, board_size: int = 9,
                  komi: float = 7.5, ko: str = "positional", leaves_per_round: int = 8, has_network: bool = False,
-                 resign_threshold: float = -0.9, seed: int = 0, pass_after: int = 0):
+                 resign_threshold: float = -0.9, seed: int = 0, pass_after: int = 0,
+                 settle: bool = False):
         self.evaluate, self.num_simulations, self.leaves_per_round = evaluate, num_simulations, leaves_per_round
         self.pass_after = pass_after  # its own searches: no pass before this move (the opponent may pass any time)
+        self.settle = settle  # its own searches: no own-eye fills, a pass only when forced or winning
         self.ko, self.komi, self.has_network, self.resign_threshold = ko, float(komi), has_network, resign_threshold
         self.rng = np.random.default_rng(seed)
         self.quit = False
@@ -67,7 +69,7 @@ class GTPEngine:
         if not legal[:-1].any():
             self._move(colour, g.pass_action)
             return "pass"
-        tree = mcts.new_tree(g, self.num_simulations + self.leaves_per_round + 1, self.pass_after)
+        tree = mcts.new_tree(g, self.num_simulations + self.leaves_per_round + 1, self.pass_after, self.settle)
         mcts.search(tree, self.evaluate, self.num_simulations, leaves_per_round=self.leaves_per_round, rng=self.rng)
         if self.has_network and g.move_count[0] > 20 and tree.root_value()[0] < self.resign_threshold:
             return "resign"

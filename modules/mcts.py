@@ -43,6 +43,7 @@ class Tree:
     terminal_value: np.ndarray  # (B, S) float32: its outcome for the player to move there
     num_nodes: np.ndarray  # (B,) int32
     pass_after: int = 0  # Go: the search considers passing from this move on only (unless nothing else is legal)
+    settle: bool = False  # Go: search only Go.settling_moves (no own-eye fills, a pass only when forced or winning)
 
     @property
     def num_games(self) -> int:
@@ -62,15 +63,16 @@ class Tree:
         return np.where(n > 0, self.value_sum[:, 0].sum(-1) / np.maximum(n, 1), 0.0)
 
 
-def new_tree(roots: BatchedBoard, capacity: int, pass_after: int = 0) -> Tree:
+def new_tree(roots: BatchedBoard, capacity: int, pass_after: int = 0, settle: bool = False) -> Tree:
     """A tree per game of ``roots`` (copied), each a single unexpanded root; room for ``capacity`` nodes.
-    ``pass_after`` (Go): no pass is searched before that move while another move is legal (0: any time)."""
+    ``pass_after`` (Go): no pass is searched before that move while another move is legal (0: any time).
+    ``settle`` (Go): only ``Go.settling_moves`` are searched, so that games end on a settled board."""
     B, S, A = roots.num_games, int(capacity), roots.num_actions
     pool = roots.take(np.repeat(np.arange(B), S))  # every slot starts as a copy of its root; overwritten on use
     z = lambda dtype: np.zeros((B, S, A), dtype)  # noqa: E731
     return Tree(pool, z(np.int32), z(np.float32), z(np.float32), z(bool), np.full((B, S, A), -1, np.int32),
                 np.zeros((B, S), bool), roots.done.repeat(S).reshape(B, S).copy(), np.zeros((B, S), np.float32),
-                np.ones(B, np.int32), int(pass_after))
+                np.ones(B, np.int32), int(pass_after), bool(settle))
 
 
 def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate, states: BatchedBoard | None = None) -> np.ndarray:
@@ -82,6 +84,8 @@ def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate, states: BatchedB
     if tree.pass_after and hasattr(states, "pass_action"):  # an early pass is not searched (a weak net's
         early = (states.move_count < tree.pass_after) & legal[:, :-1].any(-1)  # self-play learns to pass)
         legal[early, states.pass_action] = False
+    if tree.settle and hasattr(states, "settling_moves"):
+        legal = states.settling_moves(legal)
     priors, values = evaluate(states)
     priors = np.where(legal, priors, 0.0).astype(np.float32)
     total = priors.sum(-1, keepdims=True)

@@ -18,12 +18,13 @@ def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
 
 
 def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, temperature: float = 0.0,
-                dirichlet=None, select=None, opening_moves: int = 0, pass_after: int = 0):
+                dirichlet=None, select=None, opening_moves: int = 0, pass_after: int = 0,
+                settle: bool = False):
     """Searches every game of the batch at once (one tree each) and plays π ∝ N^(1/τ) (τ 0: most visited), with
     τ 1 for the game's first ``opening_moves`` moves (evaluation games that do not all repeat one line)."""
 
     def act(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
-        tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1, pass_after)
+        tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1, pass_after, settle)
         mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, select=select,
                     rng=rng)
         tau = mcts.temperature_schedule(game.move_count, opening_moves, temperature)

@@ -57,11 +57,11 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                leaves_per_round: int = 8, dirichlet: tuple[float, float] | None = (mcts.DIRICHLET_EPSILON,
                                                                                      mcts.DIRICHLET_ALPHA),
                opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
-               names=("black", "white"), pass_after: int = 0) -> SelfPlayGames:
+               names=("black", "white"), pass_after: int = 0, settle: bool = False) -> SelfPlayGames:
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
     B, N = game.num_games, game.size
     capacity = 2 * num_simulations + 2 * leaves_per_round + 2  # kept subtree + this move's simulations
-    tree = mcts.new_tree(game, capacity, pass_after)
+    tree = mcts.new_tree(game, capacity, pass_after, settle)
     resign = resignation is not None and resignation.enabled
     may_resign = ~(rng.random(B) < resignation.playout_fraction) if resign else np.zeros(B, bool)
     lowest = np.full((B, 2), np.inf)  # lowest root value after after_moves, per game and colour (0 black, 1 white)

@@ -67,7 +67,7 @@ BOOK = {
 # Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all)
 CPU = {
     "go": dict(num_blocks=4, filters=32, fc=64, num_simulations=48, batch_size=256, replay_capacity=200_000,
-               min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9, pass_after=-1,
+               min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9, settle=True,
                total_frames=200_000, eval_every=20_000, checkpoint_every=20_000, eval_games=8),
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
@@ -120,8 +120,12 @@ class Config(LearningConfig):
     """go: moves before resignation is allowed (the book: 40)"""
     pass_after: int = 0
     """go: the search considers a pass only from this move on, unless nothing else is legal, in self-play and in
-    evaluation (0: any time, as the book; -1: half the board's points, the CPU preset's: else a small net learns
-    that white wins by passing)"""
+    evaluation (0: any time, as the book; -1: half the board's points; a small net otherwise learns that white
+    wins by passing; --settle, the CPU preset's, is the stronger cure)"""
+    settle: bool = False
+    """go: the search plays games out to a settled board: it never fills its own eyes and passes only when nothing
+    else is left or when the pass wins right after the opponent's, in self-play and in evaluation, so the area
+    count that scores the game is its true result (the CPU preset's; the book: off, the search passes freely)"""
     resign_playout_fraction: float = 0.1
     """go: fraction of games that never resign, whose winners calibrate the threshold to 5% false positives"""
     # --- network and learner ----------------------------------------------------------------------------------
@@ -265,7 +269,7 @@ class Evaluator:
         cfg = self.cfg
         return mcts_player(evaluate, self.sims, leaves_per_round=cfg.leaves_per_round,
                            opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
-                           pass_after=cfg.pass_after)
+                           pass_after=cfg.pass_after, settle=cfg.settle)
 
     def _match(self, me, opponent, games: int) -> np.ndarray:
         """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""
@@ -340,7 +344,8 @@ class Evaluator:
             return {}
         engine = GTPEngine(evaluate, self.sims, board_size=cfg.board_size,
                            komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
-                           seed=int(self.rng.integers(2**31)), pass_after=cfg.pass_after)
+                           seed=int(self.rng.integers(2**31)), pass_after=cfg.pass_after,
+                           settle=cfg.settle)
         wins, forfeits, disputed = 0, 0, 0
         for i in range(cfg.gnugo_games):
             ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{level}")

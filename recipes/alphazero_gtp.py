@@ -48,6 +48,9 @@ class Config:
     pass_after: int = 0
     """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after; its
     CPU preset trains with half the board's points, 40 on 9×9); the opponent may pass any time"""
+    settle: bool = False
+    """play games out to a settled board, as recipes.alphazero --settle (its Go CPU preset): never fill an own
+    eye, pass only when nothing else is left or when the pass wins right after the opponent's"""
     seed: int = 0
     """random seed (breaks ties between equally visited moves)"""
     device: str = "cpu"
@@ -88,7 +91,8 @@ def serve(cfg: Config, stdin=None, stdout=None) -> None:
                                                   cfg.device), True
     engine = GTPEngine(evaluate, cfg.num_simulations, board_size=cfg.board_size, komi=cfg.komi, ko=cfg.ko,
                        leaves_per_round=cfg.leaves_per_round, has_network=has_network,
-                       resign_threshold=cfg.resign_threshold, seed=cfg.seed, pass_after=cfg.pass_after)
+                       resign_threshold=cfg.resign_threshold, seed=cfg.seed, pass_after=cfg.pass_after,
+                       settle=cfg.settle)
     stdin = sys.stdin if stdin is None else stdin
     stdout = GTP_OUT if stdout is None else stdout
     for line in stdin:

@@ -35,6 +35,18 @@ def neighbour_table(size: int) -> np.ndarray:
     return nbr
 
 
+def diagonal_table(size: int) -> np.ndarray:
+    """(N², 4) indices of each point's diagonal neighbours; off-board ones point at the sentinel index N²."""
+    P = size * size
+    diag = np.full((P, 4), P, np.int64)
+    for p in range(P):
+        r, c = divmod(p, size)
+        for i, (dr, dc) in enumerate(((-1, -1), (-1, 1), (1, -1), (1, 1))):
+            if 0 <= r + dr < size and 0 <= c + dc < size:
+                diag[p, i] = (r + dr) * size + c + dc
+    return diag
+
+
 def score_string(score: float) -> str:
     """An area score as SGF and GTP write it: 'B+3.5', 'W+0.5', or '0'."""
     return "0" if score == 0 else f"{'B' if score > 0 else 'W'}+{abs(score):g}"
@@ -54,6 +66,7 @@ class Go(BatchedBoard):
         self.max_moves = 2 * size * size if max_moves is None else int(max_moves)  # the book's limit: N²·2
         self.nbr = neighbour_table(size)
         self.nbr32 = self.nbr.astype(np.int32)
+        self.diag = diagonal_table(size)
         rng = np.random.default_rng(20231)  # fixed: the same position has the same hash in every process
         self.zobrist = rng.integers(1, 2**63, size=(3, size * size), dtype=np.int64).view(np.uint64)  # [colour]
         super().__init__(num_games, size)
@@ -136,6 +149,34 @@ class Go(BatchedBoard):
         mask = np.concatenate([legal, np.ones((B, 1), bool)], axis=1)
         mask[self.done] = False
         return mask
+
+    def own_eyes(self) -> np.ndarray:
+        """(B, N²) bool: the mover's own eyes, empty points whose every neighbour on the board is the mover's
+        stone, with at most one diagonal point the opponent's (none on the edge). Filling one only takes a
+        liberty from one's own group; the rules allow it, a settling search does not (``settling_moves``)."""
+        ext, c = self._extended(self.board), self.to_play[:, None, None]
+        P = self.num_points
+        surrounded = ((ext[:, self.nbr] == c) | (ext[:, self.nbr] == OFF)).all(-1)
+        diag = ext[:, self.diag]
+        opponent_diagonals = (diag == -c).sum(-1)
+        edge = (diag == OFF).any(-1)
+        return (ext[:, :P] == 0) & surrounded & (opponent_diagonals <= np.where(edge, 0, 1))
+
+    def settling_moves(self, legal: np.ndarray) -> np.ndarray:
+        """``legal`` (this batch's legal_mask) narrowed for a search that plays a game out to a settled board:
+        no filling of one's own eyes, and no pass while another move is left, except the pass that wins the game
+        on the area count right after the opponent's pass. Games then end when neither side has a move but
+        eye-filling, on a board whose Tromp-Taylor count is the game's true result (a CPU-sized network cannot
+        judge an early pass; the book's search passes freely)."""
+        legal = legal.copy()
+        legal[:, :-1] &= ~self.own_eyes()
+        forced = ~legal[:, :-1].any(-1)
+        winning = self.passes > 0
+        if winning.any():
+            g = np.flatnonzero(winning)
+            winning[g] = self.score(g) * self.to_play[g] > 0
+        legal[:, -1] &= forced | winning
+        return legal
 
     def _repeats(self, games, ext, label, captures, nlab) -> np.ndarray:
         """(G, N²) bool: in ``games``, a stone at the point would recreate an earlier board (positional superko)."""

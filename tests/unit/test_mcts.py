@@ -128,6 +128,21 @@ def test_pass_after_keeps_the_search_from_passing_early():
         assert tree.legal[:, 0, g.pass_action].all() == searched
 
 
+def test_a_settling_search_fills_no_own_eye_and_passes_only_when_forced():
+    g = Go(2, 5)
+    for v in ("B1", "A2", "C2", "B3", "D2", "D1"):  # black: eyes at A1, B2, C1
+        g.board[:, g.gtp_to_action(v)] = 1
+    g.label = g.label_groups(g.board).astype(g.label.dtype)
+    eyes = [g.gtp_to_action(v) for v in ("A1", "B2", "C1")]
+    tree = mcts.new_tree(g, 128, settle=True)
+    mcts.search(tree, pass_loving, 64)  # a prior that loves the pass
+    assert (tree.root_visits()[:, g.pass_action] == 0).all() and (tree.root_visits()[:, eyes] == 0).all()
+    assert not tree.legal[:, :, eyes].any()  # nowhere in the tree: black's eyes are never black's moves
+    plain = mcts.new_tree(g, 128)
+    mcts.search(plain, pass_loving, 64)
+    assert (plain.root_visits()[:, g.pass_action] > 0).all()  # without the rule it passes at once
+
+
 def test_temperature_one_samples_by_visits_and_zero_takes_the_most_visited():
     g = Gomoku(2, 3, 3)
     tree = mcts.new_tree(g, 4)
