@@ -73,14 +73,15 @@ class GTPEngine:
         mcts.search(tree, self.evaluate, self.num_simulations, leaves_per_round=self.leaves_per_round, rng=self.rng)
         if self.has_network and g.move_count[0] > 20 and tree.root_value()[0] < self.resign_threshold:
             return "resign"
-        visits = tree.root_visits()[0].astype(np.float64)
+        searched = tree.legal[0, 0]  # legal moves, less what the search rules leave out (--settle: own eyes)
+        visits = np.where(searched, tree.root_visits()[0], -2).astype(np.float64)
         opponent_passed = g.move_count[0] > 0 and g.moves[0, g.move_count[0] - 1] == g.pass_action
         ahead = g.score()[0] * colour > 0
         if opponent_passed and ahead:
             action = g.pass_action  # passing now ends the game, won on the area count
         else:
-            if not self.has_network:  # a uniform search cannot judge a pass: it passes only when it must
-                visits[-1] = -1
+            if not self.has_network and searched[:-1].any():  # a uniform search cannot judge a pass: it
+                visits[-1] = -1  # passes only when it must
             best = np.flatnonzero(visits == visits.max())
             action = int(self.rng.choice(best))
         self._move(colour, action)

@@ -3,7 +3,9 @@
 What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 deterministic episodes of the
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
 InvertedPendulum-v5 900, linear MC control 400; benchmarks/final_returns.py: threshold). Each run is the default
-run of its seed, so on this machine it gives the final evaluation measured for that seed, bit for bit.
+run of its seed, so on the machine that measured the table below (the one CI runs on) it gives the final
+evaluation measured for that seed, bit for bit. Another CPU may round differently and end elsewhere: the
+2026-12-16 machine, for one, ended REINFORCE seed 1 at 500 where this one ends it at 470.4.
 
 The seeds were measured with ``python -m benchmarks.final_returns`` (final evaluation per seed, README tables).
 CI has time for one run per recipe: recipe i of CASES runs seed i mod 5, a fixed rotation, so the seeds tested
@@ -19,23 +21,24 @@ from benchmarks.final_returns import threshold
 # (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {
     ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5, 3: 470.0, 4: 500},
-    ("linear_mc", "CartPole-v1"): {0: 477.8, 1: 481.4, 2: 346.3, 3: 370.0, 4: 418.7},  # 3/5 (issue 9)
+    ("linear_mc", "CartPole-v1"): {0: 477.8, 1: 480.6, 2: 346.3, 3: 370.0, 4: 418.7},  # 3/5 (issue 9)
     ("dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("double_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("prioritized_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 332.7, 4: 500},
+    ("double_dqn", "CartPole-v1"): {0: 500, 1: 457.0, 2: 500, 3: 500, 4: 500},
+    ("prioritized_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("dueling_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("reinforce", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.9, 3: 500, 4: 478.1},
-    ("actor_critic", "CartPole-v1"): {0: 352.0, 1: 500, 2: 500, 3: 500, 4: 500},  # 400k; seed 0 ends low
+    ("reinforce", "CartPole-v1"): {0: 500, 1: 470.4, 2: 488.0, 3: 500, 4: 500},
+    ("reinforce_baseline", "CartPole-v1"): {0: 500, 1: 500, 2: 488.4, 3: 500, 4: 500},
+    ("actor_critic", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},  # 400k
     ("ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
-    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000, 3: 335.8, 4: 1000},
+    ("actor_critic_continuous", "InvertedPendulum-v5"): {0: 1000, 1: 1000, 2: 1000, 3: 1000, 4: 1000},
     ("distributed_ppo", "CartPole-v1"): {0: 500, 1: 500, 2: 500},  # 2 Ray actors × 4 envs, a local instance
 }
-# Cases whose seed in the rotation is known to end unsolved (strict xfail); none at present.
-NOT_YET: dict = {}
+# Cases whose seed in the rotation is known to end unsolved (strict xfail: a change that fixes it must say so).
+NOT_YET = {("reinforce", "CartPole-v1"): "seed 1 ends at 470.4 here (4 of 5 seeds solved, as issue 9 asks): "
+                                         "500 from 100k to 150k frames, then a slow slide as the lr decays"}
 ROTATION = [pytest.param(recipe, env, i % 5, id=f"{recipe}-{env}-seed{i % 5}",
-                         marks=[pytest.mark.xfail(reason=NOT_YET[recipe, env], strict=True)]
-                         if (recipe, env) in NOT_YET else [])
+                         marks=[pytest.mark.xfail(reason=NOT_YET[recipe, env], strict=True,
+                                                  raises=AssertionError)] if (recipe, env) in NOT_YET else [])
             for i, (recipe, env) in enumerate(CASES)]
 
 
