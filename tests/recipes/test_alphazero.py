@@ -15,6 +15,7 @@ import torch
 
 pytest.importorskip("ray")
 
+from benchmarks import alphazero_vs_initial  # noqa: E402
 from envs.errors import ConfigError  # noqa: E402
 from modules.az_network import AlphaZeroNet  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
@@ -44,6 +45,11 @@ def test_a_tic_tac_toe_run_writes_what_every_recipe_writes(local_ray, tmp_path):
     assert {"final_eval_elo", "final_eval_win_rate_vs_random", "final_eval_score_vs_previous"} <= set(s)
     assert len(s["actors"]) == 2 and s["actor_restarts"] == 0 and all(a["positions"] > 0 for a in s["actors"])
     assert json.loads((run / "summary.json").read_text())["games"] == s["games"]
+    # the run directory is what benchmarks/alphazero_vs_initial.py reads: final network against θ₀ and random
+    row = alphazero_vs_initial.main([str(run), "--games", "4", "--simulations", "8",
+                                     "--out", str(tmp_path / "o.jsonl")])
+    assert {"final vs initial", "initial vs random", "final vs random"} <= set(row)
+    assert all(0.0 <= row[k] <= 1.0 for k in ("final vs initial", "initial vs random", "final vs random"))
 
 
 def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, monkeypatch):
