@@ -17,8 +17,10 @@ With a network it resigns when the search's value drops below --resign-threshold
 
 from __future__ import annotations
 
+import json
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar, Literal
 
 from envs.errors import ConfigError
@@ -46,11 +48,12 @@ class Config:
     resign_threshold: float = -0.9
     """with a network: resign when the root value is below this (−1 never resigns)"""
     pass_after: int = 0
-    """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after; its
-    CPU preset trains with half the board's points, 40 on 9×9); the opponent may pass any time"""
-    settle: bool = False
+    """search a pass only from this move on unless nothing else is legal (recipes.alphazero's --pass-after); the
+    opponent may pass any time"""
+    settle: Literal["auto", "on", "off"] = "auto"
     """play games out to a settled board, as recipes.alphazero --settle (its Go CPU preset): never fill an own
-    eye, pass only when nothing else is left or when the pass wins right after the opponent's"""
+    eye, pass only when nothing else is left or when the pass wins right after the opponent's (auto: as the
+    --checkpoint run directory's config.json says; off for other checkpoints and without one)"""
     seed: int = 0
     """random seed (breaks ties between equally visited moves)"""
     device: str = "cpu"
@@ -77,6 +80,17 @@ def load_network(checkpoint: str, board_size: int, device: str = "cpu"):
         raise ConfigError("checkpoint", checkpoint, str(e)) from None
 
 
+def trained_with_settle(checkpoint: str) -> bool:
+    """Whether ``checkpoint`` is a recipes.alphazero run directory whose search settled its games (--settle)."""
+    config = Path(checkpoint) / "config.json" if checkpoint and not checkpoint.startswith("book:") else None
+    if config is None or not config.is_file():
+        return False
+    try:
+        return bool(json.loads(config.read_text()).get("settle", False))
+    except (OSError, ValueError):
+        return False
+
+
 def serve(cfg: Config, stdin=None, stdout=None) -> None:
     """Answers GTP on ``stdin`` until quit or end of input."""
     from modules import mcts
@@ -89,10 +103,11 @@ def serve(cfg: Config, stdin=None, stdout=None) -> None:
 
         evaluate, has_network = network_evaluator(load_network(cfg.checkpoint, cfg.board_size, cfg.device),
                                                   cfg.device), True
+    settle = cfg.settle == "on" or (cfg.settle == "auto" and trained_with_settle(cfg.checkpoint))
     engine = GTPEngine(evaluate, cfg.num_simulations, board_size=cfg.board_size, komi=cfg.komi, ko=cfg.ko,
                        leaves_per_round=cfg.leaves_per_round, has_network=has_network,
                        resign_threshold=cfg.resign_threshold, seed=cfg.seed, pass_after=cfg.pass_after,
-                       settle=cfg.settle)
+                       settle=settle)
     stdin = sys.stdin if stdin is None else stdin
     stdout = GTP_OUT if stdout is None else stdout
     for line in stdin:

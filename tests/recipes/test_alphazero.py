@@ -96,6 +96,8 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
                                          run_dir=str(tmp_path / "go")))
     assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
     out = io.StringIO()
+    assert alphazero_gtp.trained_with_settle(str(tmp_path / "go"))  # the CPU preset's: the engine follows it
+    assert not alphazero_gtp.trained_with_settle("") and not alphazero_gtp.trained_with_settle("book:x.ckpt")
     cfg = alphazero_gtp.Config(checkpoint=str(tmp_path / "go"), num_simulations=8)
     alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\nquit\n"), stdout=out)
     reply = out.getvalue().split("\n")[0]
