@@ -32,16 +32,16 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--seed", type=int, default=1, help="seed of the matches' move choices (default 1)")
     p.add_argument("--out", default=str(OUT), help=f"JSON lines file the result is appended to (default {OUT})")
     args = p.parse_args(argv)
-    from recipes.common.config import configure_process
+    if not (Path(args.run_dir) / "config.json").is_file():
+        p.error(f"{args.run_dir} is not a run directory of recipes.alphazero (no config.json)")
+    from recipes.common.config import configure_process, saved_options
 
     configure_process()
     from modules.az_network import network_evaluator, read_network
-    from modules.players import mcts_player, play_match, random_player
+    from modules.players import random_player
     from recipes import alphazero
 
-    saved = json.loads((Path(args.run_dir) / "config.json").read_text())
-    names = {f.name for f in dataclasses.fields(alphazero.Config)}
-    cfg = alphazero.Config(**{k: tuple(v) if isinstance(v, list) else v for k, v in saved.items() if k in names})
+    cfg = alphazero.Config(**saved_options(alphazero.Config, args.run_dir))
     torch.manual_seed(cfg.seed)
     initial = alphazero.make_network(cfg).eval()
     final = read_network(args.run_dir, cfg.board_size).eval()
@@ -49,14 +49,10 @@ def main(argv: list[str] | None = None) -> dict:
     rng = np.random.default_rng(args.seed)
 
     def player(net, settle):
-        return mcts_player(network_evaluator(net), sims, leaves_per_round=cfg.leaves_per_round,
-                           opening_moves=cfg.eval_opening_moves, pass_after=cfg.pass_after, settle=settle)
+        return alphazero.eval_player(dataclasses.replace(cfg, settle=settle), network_evaluator(net), sims)
 
     def score(me, opponent) -> float:
-        half = args.games // 2
-        as_black = play_match(alphazero.make_game(cfg, half), me, opponent, rng)
-        as_white = play_match(alphazero.make_game(cfg, args.games - half), opponent, me, rng)
-        return float(np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2]).mean())
+        return float(alphazero.match_scores(cfg, me, opponent, args.games, rng).mean())
 
     matches = [("final vs initial", player(final, cfg.settle), player(initial, cfg.settle)),
                ("initial vs random", player(initial, cfg.settle), random_player),

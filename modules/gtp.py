@@ -76,8 +76,7 @@ class GTPEngine:
         searched = tree.legal[0, 0]  # legal moves, less what the search rules leave out (--settle: own eyes)
         visits = np.where(searched, tree.root_visits()[0], -2).astype(np.float64)
         opponent_passed = g.move_count[0] > 0 and g.moves[0, g.move_count[0] - 1] == g.pass_action
-        ahead = g.score()[0] * colour > 0
-        if opponent_passed and ahead:
+        if opponent_passed and g.score()[0] * colour > 0:  # (the count only when it can matter)
             action = g.pass_action  # passing now ends the game, won on the area count
         else:
             if not self.has_network and searched[:-1].any():  # a uniform search cannot judge a pass: it

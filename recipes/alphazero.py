@@ -244,6 +244,22 @@ def initial_network(cfg: Config) -> AlphaZeroNet:
 
 
 # --- evaluation --------------------------------------------------------------------------------------------------
+def eval_player(cfg: Config, evaluate, simulations: int, opening_moves: int | None = None):
+    """A network (its MCTS evaluation function) as an evaluation player: the most visited move after
+    ``simulations``, τ 1 for --eval-opening-moves, and the run's Go search rules (--pass-after, --settle)."""
+    return mcts_player(evaluate, simulations, leaves_per_round=cfg.leaves_per_round,
+                       opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
+                       pass_after=cfg.pass_after, settle=cfg.settle)
+
+
+def match_scores(cfg: Config, me, opponent, games: int, rng: np.random.Generator) -> np.ndarray:
+    """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the first half."""
+    half = (games + 1) // 2
+    as_black = play_match(make_game(cfg, half), me, opponent, rng)
+    as_white = play_match(make_game(cfg, games - half), opponent, me, rng)
+    return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
+
+
 class Evaluator:
     """f_θ with search against the previous evaluated network (Elo), a random player, plain MCTS with random
     rollouts (Gomoku larger than 3×3) and perfect play (boards of at most 9 points)."""
@@ -266,17 +282,10 @@ class Evaluator:
         return network_evaluator(net, self.device)
 
     def _player(self, evaluate, opening_moves: int | None = None):
-        cfg = self.cfg
-        return mcts_player(evaluate, self.sims, leaves_per_round=cfg.leaves_per_round,
-                           opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
-                           pass_after=cfg.pass_after, settle=cfg.settle)
+        return eval_player(self.cfg, evaluate, self.sims, opening_moves)
 
     def _match(self, me, opponent, games: int) -> np.ndarray:
-        """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the even ones."""
-        half = (games + 1) // 2
-        as_black = play_match(make_game(self.cfg, half), me, opponent, self.rng)
-        as_white = play_match(make_game(self.cfg, games - half), opponent, me, self.rng)
-        return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
+        return match_scores(self.cfg, me, opponent, games, self.rng)
 
     def __call__(self, k: int) -> dict:
         cfg, current = self.cfg, {n: t.detach().clone() for n, t in self.net.state_dict().items()}

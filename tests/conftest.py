@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from envs.board import BLACK, WHITE, Go
 from recipes.common.config import configure_process
 
 configure_process()  # what the CLI entry does: one torch thread, headless MuJoCo, quiet TorchRL logs, wandb offline
@@ -85,3 +86,14 @@ def kill_actor_mid_run(monkeypatch, source_cls, started, actor: int = 1, timeout
     thread = threading.Thread(target=kill, daemon=True)
     thread.start()
     return thread
+
+
+def go_position(size, black=(), white=(), to_play=BLACK, komi=7.5, passes=0):
+    """A one-game Go position set up directly (no move history), ``to_play`` to move after ``passes`` passes."""
+    g = Go(1, size, komi=komi)
+    for colour, vertices in ((BLACK, black), (WHITE, white)):
+        for v in vertices:
+            g.board[0, g.gtp_to_action(v)] = colour
+    g.label = g.label_groups(g.board).astype(g.label.dtype)
+    g.to_play[0], g.passes[0] = to_play, passes
+    return g

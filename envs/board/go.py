@@ -23,28 +23,21 @@ KO_RULES = ("positional", "simple")
 OFF = 2  # the colour of the off-board sentinel point
 
 
-def neighbour_table(size: int) -> np.ndarray:
-    """(N², 4) indices of each point's neighbours; off-board neighbours point at the sentinel index N²."""
+ORTHOGONAL = ((-1, 0), (1, 0), (0, -1), (0, 1))
+DIAGONAL = ((-1, -1), (-1, 1), (1, -1), (1, 1))
+
+
+def neighbour_table(size: int, offsets=ORTHOGONAL) -> np.ndarray:
+    """(N², 4) indices of each point's neighbours at ``offsets`` (default: the 4 orthogonal ones; DIAGONAL for the
+    diagonals); off-board neighbours point at the sentinel index N²."""
     P = size * size
-    nbr = np.full((P, 4), P, np.int64)
+    nbr = np.full((P, len(offsets)), P, np.int64)
     for p in range(P):
         r, c = divmod(p, size)
-        for i, (dr, dc) in enumerate(((-1, 0), (1, 0), (0, -1), (0, 1))):
+        for i, (dr, dc) in enumerate(offsets):
             if 0 <= r + dr < size and 0 <= c + dc < size:
                 nbr[p, i] = (r + dr) * size + c + dc
     return nbr
-
-
-def diagonal_table(size: int) -> np.ndarray:
-    """(N², 4) indices of each point's diagonal neighbours; off-board ones point at the sentinel index N²."""
-    P = size * size
-    diag = np.full((P, 4), P, np.int64)
-    for p in range(P):
-        r, c = divmod(p, size)
-        for i, (dr, dc) in enumerate(((-1, -1), (-1, 1), (1, -1), (1, 1))):
-            if 0 <= r + dr < size and 0 <= c + dc < size:
-                diag[p, i] = (r + dr) * size + c + dc
-    return diag
 
 
 def score_string(score: float) -> str:
@@ -66,7 +59,7 @@ class Go(BatchedBoard):
         self.max_moves = 2 * size * size if max_moves is None else int(max_moves)  # the book's limit: N²·2
         self.nbr = neighbour_table(size)
         self.nbr32 = self.nbr.astype(np.int32)
-        self.diag = diagonal_table(size)
+        self.diag = neighbour_table(size, DIAGONAL)
         rng = np.random.default_rng(20231)  # fixed: the same position has the same hash in every process
         self.zobrist = rng.integers(1, 2**63, size=(3, size * size), dtype=np.int64).view(np.uint64)  # [colour]
         super().__init__(num_games, size)
@@ -156,7 +149,8 @@ class Go(BatchedBoard):
         liberty from one's own group; the rules allow it, a settling search does not (``settling_moves``)."""
         ext, c = self._extended(self.board), self.to_play[:, None, None]
         P = self.num_points
-        surrounded = ((ext[:, self.nbr] == c) | (ext[:, self.nbr] == OFF)).all(-1)
+        around = ext[:, self.nbr]
+        surrounded = ((around == c) | (around == OFF)).all(-1)
         diag = ext[:, self.diag]
         opponent_diagonals = (diag == -c).sum(-1)
         edge = (diag == OFF).any(-1)

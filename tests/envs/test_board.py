@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from envs.board import BLACK, WHITE, Go, Gomoku, make_game
+from tests.conftest import go_position
 
 
 def put(g, colour, *vertices, game=0):
@@ -93,42 +94,31 @@ def test_two_passes_end_the_game_and_area_scoring_counts_stones_and_surrounded_e
     assert "RE[W+0.5]" in g.sgf(0) and g.sgf(0).count(";B[") + g.sgf(0).count(";W[") == g.move_count[0]
 
 
-def position(size, black=(), white=(), to_play=BLACK, komi=7.5, passes=0):
-    """A Go position set up directly (no move history), ``to_play`` to move after ``passes`` passes."""
-    g = Go(1, size, komi=komi)
-    for colour, vertices in ((BLACK, black), (WHITE, white)):
-        for v in vertices:
-            g.board[0, g.gtp_to_action(v)] = colour
-    g.label = g.label_groups(g.board).astype(g.label.dtype)
-    g.to_play[0], g.passes[0] = to_play, passes
-    return g
-
-
 def eyes(g):
     return {g.action_to_gtp(int(a)) for a in np.flatnonzero(g.own_eyes()[0])}
 
 
 def test_own_eyes_are_surrounded_points_with_at_most_one_opponent_diagonal_none_on_the_edge():
     wall = ("B1", "A2", "C2", "B3", "D2", "D1")
-    assert eyes(position(5, wall)) == {"A1", "B2", "C1"}  # a corner, an interior point, an edge point
-    assert eyes(position(5, wall, to_play=WHITE)) == set()  # black's eyes are not white's
+    assert eyes(go_position(5, wall)) == {"A1", "B2", "C1"}  # a corner, an interior point, an edge point
+    assert eyes(go_position(5, wall, to_play=WHITE)) == set()  # black's eyes are not white's
     ring = ("B2", "A3", "C3", "B4")  # around B3
-    assert "B3" in eyes(position(5, ring, ["A4"]))  # one opponent diagonal: still an eye
-    assert "B3" not in eyes(position(5, ring, ["A4", "C4"]))  # two: a false eye
-    assert "A1" not in eyes(position(5, ["A2", "B1"], ["B2"]))  # on the edge a single one spoils it
+    assert "B3" in eyes(go_position(5, ring, ["A4"]))  # one opponent diagonal: still an eye
+    assert "B3" not in eyes(go_position(5, ring, ["A4", "C4"]))  # two: a false eye
+    assert "A1" not in eyes(go_position(5, ["A2", "B1"], ["B2"]))  # on the edge a single one spoils it
 
 
 def test_settling_moves_fill_no_own_eye_and_pass_only_when_forced_or_winning():
     wall = ("B1", "A2", "C2", "B3", "D2", "D1")
-    g = position(5, wall, ["E5"], komi=0.5)
+    g = go_position(5, wall, ["E5"], komi=0.5)
     moves = g.settling_moves(g.legal_mask())[0]
     assert not moves[[g.gtp_to_action(v) for v in ("A1", "B2", "C1")]].any()  # black's own eyes
     assert moves[g.gtp_to_action("E1")] and not moves[g.pass_action]  # moves are left: no pass
-    g = position(5, wall, ["E5"], komi=0.5, passes=1)  # white has just passed; black leads on the count
+    g = go_position(5, wall, ["E5"], komi=0.5, passes=1)  # white has just passed; black leads on the count
     assert g.score()[0] > 0 and g.settling_moves(g.legal_mask())[0, g.pass_action]  # the pass that wins
-    g = position(5, wall, ["E5"], komi=20.5, passes=1)  # the same, behind: black plays on
+    g = go_position(5, wall, ["E5"], komi=20.5, passes=1)  # the same, behind: black plays on
     assert g.score()[0] < 0 and not g.settling_moves(g.legal_mask())[0, g.pass_action]
-    g = position(3, ["A2", "B2", "C2", "B1", "B3"], komi=20.5)  # nothing is left but eye fills: a forced pass
+    g = go_position(3, ["A2", "B2", "C2", "B1", "B3"], komi=20.5)  # nothing is left but eye fills: a forced pass
     moves = g.settling_moves(g.legal_mask())[0]
     assert moves[g.pass_action] and not moves[:-1].any()
 

@@ -6,6 +6,7 @@ import pytest
 from envs.board import Go, Gomoku
 from modules import mcts
 from modules.players import mcts_player, play_match, random_player
+from tests.conftest import go_position
 
 
 def bandit_evaluator(values):
@@ -129,10 +130,7 @@ def test_pass_after_keeps_the_search_from_passing_early():
 
 
 def test_a_settling_search_fills_no_own_eye_and_passes_only_when_forced():
-    g = Go(2, 5)
-    for v in ("B1", "A2", "C2", "B3", "D2", "D1"):  # black: eyes at A1, B2, C1
-        g.board[:, g.gtp_to_action(v)] = 1
-    g.label = g.label_groups(g.board).astype(g.label.dtype)
+    g = go_position(5, ("B1", "A2", "C2", "B3", "D2", "D1")).take([0, 0])  # two games; black: eyes at A1, B2, C1
     eyes = [g.gtp_to_action(v) for v in ("A1", "B2", "C1")]
     tree = mcts.new_tree(g, 128, settle=True)
     mcts.search(tree, pass_loving, 64)  # a prior that loves the pass
