@@ -28,13 +28,11 @@ OUT = Path("benchmarks/out/final_returns")
 
 # The return at which a task counts as solved (CartPole: gymnasium's threshold; InvertedPendulum: 900 of 1000).
 SOLVED = {"CartPole-v1": 475.0, "InvertedPendulum-v5": 900.0}
-# The linear recipes' own: linear MC control is solved at 400 (its greedy evaluation); the book's own runs end at a
-# training return of 437.4 (395.7-465.2 over 5 seeds) after 1M steps.
-OWN_THRESHOLD = {("linear_mc", "CartPole-v1"): 400.0}
 
 
 def threshold(recipe: str, env: str) -> float:
-    return OWN_THRESHOLD.get((recipe, env), SOLVED[env])
+    """The task's threshold, the same for every recipe (linear MC control too, since issue 9: it once had 400)."""
+    return SOLVED[env]
 
 # (recipe, env) pairs measured: every learning recipe of Parts II-III on its default env, and PPO on both.
 TASKS = [("linear_q", "CartPole-v1"), ("linear_mc", "CartPole-v1"),

@@ -25,9 +25,9 @@ Features x(s, a):
 The update is sequential over t, as in the book: with tile coding, consecutive states share most tiles, and
 summing an episode's 500 updates computed from one w would move a shared weight up to 500·α·δ at once.
 
-Expected: CartPole, CPU defaults (α decayed to 0 over the run), 200k frames, seed 1: final evaluation 481 (with a
-constant α, seeds 0-2: 291, 469, 447); about 4 minutes. Book (1M steps, 5 seeds): final training return 437.4
-(395.7–465.2).
+Expected: CartPole, CPU defaults (α 0.01 decayed to 0 over the run, truncated episodes bootstrapped), 200k
+frames, seeds 0-4: final evaluation 500, 500, 492.8, 500, 500 (5 of 5 ≥ 475); about 2 minutes. Book (α 0.0025
+constant, 1M steps, 5 seeds): final training return 437.4 (395.7–465.2).
 Service dog, 10 runs, V(s) = max_a Q(s, a) beside V* = 6.2, 8.0, 10, 7.2: after 10000 episodes 6.04, 7.91, 10.00,
 6.96, a little below V* since ε stays 0.05 (the book's procedure re-run, mean of 3 seeds: 6.01, 7.89, 10.0, 6.97).
 w_s + w_a cannot fit every action's value, but V needs only each state's greedy action, and each state has its
@@ -67,7 +67,8 @@ from recipes.common.tabular import reference_values, report_budgets
 # linear_mc_service_dog_mdp.py and linear_mc_cartpole.py (50 iterations × 2e4 steps, one env).
 FINITE = dict(gamma=0.9, lr=0.01, epsilon_decay_frames=5_000)
 BOOK_CARTPOLE = dict(num_envs=1, frames_per_batch=1, lr=0.0025, epsilon_decay_frames=100_000, total_frames=1_000_000,
-                     eval_every=20_000, checkpoint_every=100_000, lr_anneal=False)
+                     eval_every=20_000, checkpoint_every=100_000, lr_anneal=False,
+                     bootstrap_truncated=False)
 
 
 @dataclass
@@ -80,10 +81,14 @@ class Config(LearningConfig):
     given (finite MDPs always use the book's dog settings)"""
     gamma: float = 0.99
     """discount factor γ (finite MDPs: 0.9)"""
-    lr: float = 0.0025
-    """α: step size of w ← w + α (G_t − Q(S_t, A_t)) x(S_t, A_t) (finite MDPs: 0.01)"""
+    lr: float = 0.01
+    """α: step size of w ← w + α (G_t − Q(S_t, A_t)) x(S_t, A_t) (the book's CartPole: 0.0025; finite MDPs: 0.01)"""
     lr_anneal: bool = True
     """CartPole: decay α linearly to 0 over total_frames, so the final w is a settled one (the book: constant)"""
+    bootstrap_truncated: bool = True
+    """CartPole: an episode cut by the time limit (500 steps) is not an ending: its G_t gets the tail
+    γ^{T−t} max_a Q(S_T, a; w) (the book: G_t stops at the cut, so a good policy's last states learn a return
+    near 0 as if the pole had fallen)"""
     epsilon_start: float = 1.0
     """ε of the behaviour policy at the start"""
     epsilon_end: float = 0.05
@@ -156,13 +161,16 @@ def train_gym(cfg: Config) -> dict:
         source = CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed,
                                  on_restart=[batcher.clear])
         tr.track(q=q_net, explore=explore, episodes=batcher, source=source)
+
+        def V_cut(s: torch.Tensor) -> torch.Tensor:  # max_a Q(s, a; w), the value of a state cut by the time limit
+            return w[q_net.coder(s)].sum(0).max()
+
         for data in tr.batches(source):
             decay_epsilon(explore, data.numel())
             finished = batcher.add(data)  # the episodes that ended in this batch, back to back, or None
             alpha = linear_decay(cfg.lr, tr.frames, cfg.total_frames) if cfg.lr_anneal else cfg.lr
             for ep in split_episodes(finished) if finished is not None else ():
-                # the episode ends after its last step (a 500-step truncation counts as the end)
-                G = discounted_returns(ep["next", "reward"].squeeze(-1), cfg.gamma)  # G_t, t = 0 … T−1
+                G = episode_returns(ep, cfg.gamma, V_cut if cfg.bootstrap_truncated else None)  # G_t, t = 0 … T−1
                 a = ep["action"].argmax(-1) if ep["action"].dim() > 1 else ep["action"]  # one-hot → index
                 tiles = q_net.coder(ep["observation"])  # [T, K] the active tiles of each S_t
                 # ---- the update: w ← w + α (G_t − Q(S_t, A_t; w)) x(S_t, A_t), for t = 0 … T−1 in order ---
@@ -172,6 +180,16 @@ def train_gym(cfg: Config) -> dict:
                 tr.updates += len(G)
             tr.log({"train/epsilon": explore.eps.item()})
         return tr.finish()
+
+
+def episode_returns(ep, gamma: float, V_cut=None) -> torch.Tensor:
+    """G_t, t = 0 … T−1, of one episode [T]. An episode cut by the time limit (truncated, not terminated) has not
+    ended: with ``V_cut`` its returns carry the tail, G_{T−1} = R_T + γ V_cut(S_T); without, G stops at the cut."""
+    R = ep["next", "reward"].reshape(-1).clone()  # R_1 … R_T
+    cut = ep["next", "truncated"][-1].item() and not ep["next", "terminated"][-1].item()
+    if cut and V_cut is not None:
+        R[-1] += gamma * V_cut(ep["next", "observation"][-1])
+    return discounted_returns(R, gamma)
 
 
 # --- finite MDPs: one-hot features, batched over runs ----------------------------------------------

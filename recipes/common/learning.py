@@ -148,6 +148,7 @@ class Trainer:
         self.updates = 0
         self.eval_history: list[tuple[int, float]] = []
         self.eval_extras: list[tuple[int, dict]] = []
+        self.eval_wall_s: list[float] = []  # the run's wall time when each evaluation ended (resumes included)
         self.curves: dict[str, list] = {k: [] for k in curves}  # logged metrics kept for training_curves.png
         self.train_returns: list[tuple[int, float]] = []
         self.wall_before = 0.0  # wall time spent before a resume
@@ -176,7 +177,7 @@ class Trainer:
         state = {name: obj.state_dict() for name, obj in self.tracked.items()
                  if name != "buffer" or self.cfg.checkpoint_buffer}
         state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
-                            "eval_extras": self.eval_extras, "curves": self.curves, "train_returns": self.train_returns,
+                            "eval_extras": self.eval_extras, "eval_wall_s": self.eval_wall_s, "curves": self.curves, "train_returns": self.train_returns,
                             "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
@@ -214,6 +215,7 @@ class Trainer:
                 obj.load_state_dict(state[name])
         self.eval_history = [tuple(x) for x in t["eval_history"]]
         self.eval_extras = [tuple(x) for x in t.get("eval_extras", [])]
+        self.eval_wall_s = t.get("eval_wall_s", [None] * len(self.eval_history))  # older checkpoints: unknown
         self.curves.update(t.get("curves", {}))
         self.train_returns = [tuple(x) for x in t["train_returns"]]
         _set_rng_state(t["rng"])
@@ -269,6 +271,7 @@ class Trainer:
         if value > max((v for _, v in self.eval_history), default=-math.inf):
             self.save_best(k, value)
         self.eval_history.append((self.frames, value))
+        self.eval_wall_s.append(round(self.wall_time_s, 2))
         extra = {k: v for k, v in metrics.items() if k not in (self.metric, f"{self.metric}_min", f"{self.metric}_max")}
         if extra:  # what an env reports beyond the return (e.g. rooms visited): in summary.json too
             self.eval_extras.append((self.frames, extra))
@@ -322,7 +325,7 @@ class Trainer:
                f"mean_last3_eval_{m}": sum(evals[-3:]) / len(evals[-3:]) if evals else None},
             best_eval_frames=max(self.eval_history, key=lambda fv: fv[1])[0] if evals else None,
             final_train_return=sum(last) / len(last) if last else None,
-            eval_history=self.eval_history, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
+            eval_history=self.eval_history, eval_wall_s=self.eval_wall_s, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
             **self._extra_summary(), **results)
         if evals:
             self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "

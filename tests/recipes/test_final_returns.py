@@ -2,7 +2,7 @@
 
 What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 deterministic episodes of the
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
-InvertedPendulum-v5 900, linear MC control 400; benchmarks/final_returns.py: threshold). Each run is the default
+InvertedPendulum-v5 900; benchmarks/final_returns.py: threshold). Each run is the default
 run of its seed, so on the machine that measured the table below (the one CI runs on) it gives the final
 evaluation measured for that seed, bit for bit. Another CPU may round differently and end elsewhere: the
 2026-12-16 machine, for one, ended REINFORCE seed 1 at 500 where this one ends it at 470.4.
@@ -21,7 +21,7 @@ from benchmarks.final_returns import threshold
 # (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {
     ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5, 3: 470.0, 4: 500},
-    ("linear_mc", "CartPole-v1"): {0: 477.8, 1: 480.6, 2: 346.3, 3: 370.0, 4: 418.7},  # 3/5 (issue 9)
+    ("linear_mc", "CartPole-v1"): {0: 500, 1: 500, 2: 492.8, 3: 500, 4: 500},
     ("dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
     ("double_dqn", "CartPole-v1"): {0: 500, 1: 457.0, 2: 500, 3: 500, 4: 500},
     ("prioritized_dqn", "CartPole-v1"): {0: 500, 1: 500, 2: 500, 3: 500, 4: 500},
@@ -47,6 +47,6 @@ ROTATION = [pytest.param(recipe, env, i % 5, id=f"{recipe}-{env}-seed{i % 5}",
 def test_a_default_run_ends_solved(recipe, env, seed, quiet):
     m = importlib.import_module(f"recipes.{recipe}")
     s = m.train(m.Config(env=env, seed=seed, **quiet))  # the defaults: what `python -m recipes.<recipe>` runs
-    target = threshold(recipe, env)  # CartPole 475, InvertedPendulum 900; linear MC its own 400
+    target = threshold(recipe, env)  # CartPole 475, InvertedPendulum 900
     assert s["frames"] >= m.Config(env=env).total_frames  # whole batches: DQN runs to 60,160
     assert s["final_eval_return"] >= target, (s["final_eval_return"], CASES[recipe, env])

@@ -68,6 +68,26 @@ def test_linear_mc_cartpole_smoke(quiet):
     assert {"summary.json", "checkpoint.pt", "learning_curve.png"} <= run_files(quiet["run_dir"])
 
 
+def _episode(T: int, truncated: bool, terminated: bool):
+    from tensordict import TensorDict
+    last = torch.zeros(T, 1, dtype=torch.bool)
+    last[-1] = True
+    return TensorDict({"next": {"reward": torch.ones(T, 1), "observation": torch.zeros(T, 4),
+                                "truncated": last & truncated, "terminated": last & terminated}}, [T])
+
+
+def test_linear_mc_returns_of_an_episode_cut_by_the_time_limit_carry_the_tail():
+    """G_t of a truncated episode ends with γ V(S_T); a terminated one, or the book's rule, ends at the cut."""
+    V = lambda s: torch.tensor(8.0)  # noqa: E731
+    cut = _episode(3, truncated=True, terminated=False)
+    # G_2 = 1 + 0.5·8, G_1 = 1 + 0.5 G_2, G_0 = 1 + 0.5 G_1
+    assert linear_mc.episode_returns(cut, 0.5, V).tolist() == [2.75, 3.5, 5.0]
+    assert linear_mc.episode_returns(cut, 0.5).tolist() == [1.75, 1.5, 1.0]  # --no-bootstrap-truncated
+    fell = _episode(3, truncated=False, terminated=True)
+    assert linear_mc.episode_returns(fell, 0.5, V).tolist() == [1.75, 1.5, 1.0]  # the pole fell: nothing follows
+    assert linear_mc.Config(preset="book").bootstrap_truncated is False
+
+
 def test_linear_mc_resume_continues_exactly(tmp_path):
     """A run stopped at a checkpoint and resumed ends with the same weights as one run straight through (with a
     constant α: an annealed one decays toward the budget, which the resumed run extends)."""

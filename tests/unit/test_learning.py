@@ -334,6 +334,16 @@ def test_resume_allows_more_frames_and_other_run_control_options(run_copy):
     assert summary["frames"] == 320
 
 
+def test_summary_stamps_each_evaluation_with_the_wall_time_resumes_included(run_copy):
+    before = json.loads((run_copy / "summary.json").read_text())
+    assert len(before["eval_wall_s"]) == len(before["eval_history"]) >= 1
+    assert 0 < before["eval_wall_s"][-1] <= before["wall_time_s"]
+    after = resume(run_copy, total_frames=512)  # one more evaluation (at 512), after the resume
+    assert after["eval_wall_s"][:len(before["eval_wall_s"])] == before["eval_wall_s"]
+    assert len(after["eval_wall_s"]) == len(after["eval_history"])
+    assert after["eval_wall_s"] == sorted(after["eval_wall_s"]) and after["frames"] == 512
+
+
 def test_refused_resume_leaves_the_run_directory_as_it_was(run_copy):
     """A refused --resume must not rewrite the run it refused: config.json still describes the checkpoint."""
     before = (run_copy / "config.json").read_text()
