@@ -53,7 +53,7 @@ def run_side(name: str, env: str, frames: int, actors: int, envs_per_actor: int,
     from recipes import distributed_ppo, ppo
 
     common = dict(env=env, seed=seed, total_frames=frames, logger="none", quiet=True,
-                  run_dir=str(OUT / "runs" / f"{name}-seed{seed}"), eval_every=eval_every or (frames // 2 if quick else frames // 4),
+                  run_dir=str(OUT / "runs" / f"{name.replace('/', '-')}-seed{seed}"), eval_every=eval_every or (frames // 2 if quick else frames // 4),
                   eval_episodes=2 if quick else 10, checkpoint_every=frames)
     t0 = time.perf_counter()
     if name == "ppo":
@@ -72,6 +72,19 @@ def run_side(name: str, env: str, frames: int, actors: int, envs_per_actor: int,
                                       "broadcast_fetch_ms", "actors")})
         row["num_actors"], row["num_learners"] = actors, learners
     return row
+
+
+def side_names(actors: list[int], learners: list[int]) -> list[str]:
+    """ppo, ray×A for each actor count, ray×A_max/kK for each learner count K > 1."""
+    return ["ppo", *[f"ray×{a}" for a in actors], *[f"ray×{max(actors)}/k{k}" for k in learners if k > 1]]
+
+
+def side_shape(name: str, biggest: int) -> tuple[int, int]:
+    """(actors, learners) of a side name (ppo: the largest actor count's envs in one process)."""
+    if name == "ppo":
+        return biggest, 1
+    actors, _, k = name.removeprefix("ray×").partition("/k")
+    return int(actors), int(k or 1)
 
 
 def project(row: dict, envs_per_actor: int, rollout_len: int, counts=(1, 2, 4, 16, 64)) -> dict:
@@ -107,11 +120,10 @@ def main() -> None:
     biggest = max(args.actors)
     OUT.mkdir(parents=True, exist_ok=True)
     rows = []
-    sides = ["ppo", *[f"ray×{a}" for a in args.actors], *[f"ray×{biggest}/k{k}" for k in args.learners if k > 1]]
+    sides = side_names(args.actors, args.learners)
     for rep in range(args.repeats):
         for name in sides[rep % len(sides):] + sides[:rep % len(sides)]:
-            actors = biggest if name == "ppo" else int(name.split("×")[1].split("/")[0])
-            learners = int(name.split("/k")[1]) if "/k" in name else 1
+            actors, learners = side_shape(name, biggest)
             envs = args.envs_per_actor * (biggest // actors) if name != "ppo" else args.envs_per_actor
             row = run_side(name, args.env, args.frames, actors, envs, rep, args.quick, args.eval_every, target,
                            learners)

@@ -45,8 +45,6 @@ def positions(game: str, size: int, num_games: int, rng):
 
 
 def evaluator(case: str, compile_net: bool):
-    import torch
-
     from modules import mcts
     from modules.az_network import AlphaZeroNet, network_evaluator
 
@@ -56,12 +54,10 @@ def evaluator(case: str, compile_net: bool):
     actions = size * size + (1 if game == "go" else 0)
     net = AlphaZeroNet(size, actions, **net_sizes).eval()
     t0 = time.perf_counter()
-    if compile_net:
-        net = torch.compile(net, dynamic=True)
-        with torch.inference_mode():
-            for b in (1, 8, 64):
-                net(torch.zeros(b, 17, size, size))
-    return network_evaluator(net), time.perf_counter() - t0
+    evaluate = network_evaluator(net, compile=compile_net)
+    if compile_net:  # the compile, timed apart from the search
+        evaluate(positions(game, size, 8, np.random.default_rng(0)))
+    return evaluate, time.perf_counter() - t0
 
 
 def measure(case: str, num_games: int, compile_net: bool, seed: int = 0) -> dict:

@@ -65,23 +65,32 @@ class AlphaZeroNet(nn.Module):
         return net
 
 
-def network_evaluator(net: nn.Module, device: str | torch.device = "cpu", channels_last: bool | None = None):
+def network_evaluator(net: nn.Module, device: str | torch.device = "cpu", channels_last: bool | None = None,
+                      compile: bool = False):
     """An MCTS evaluation function: softmax of the policy logits as the prior, the value head as v.
 
     ``channels_last`` (default: on for boards of 9×9 and up) stores the network and its input as NHWC, which the
     CPU's convolutions run faster on for maps that big: measured here at batch 64, 1.45-1.6× for the book's Go
-    10 × 128 and Gomoku 10 × 40 nets and 1.2× for a 4 × 32 net on 9×9, but 0.9-0.96× on 3×3 and 6×6 boards."""
+    10 × 128 and Gomoku 10 × 40 nets and 1.2× for a 4 × 32 net on 9×9, but 0.9-0.96× on 3×3 and 6×6 boards.
+    ``compile``: the forward pass through ``torch.compile`` (inductor), one graph for every batch size (a batch
+    of one leaf is padded to two, which would otherwise compile a graph of its own). The first call compiles;
+    ``net`` keeps its parameters, so loading new weights into it needs no recompile. Measured on one CPU thread
+    (benchmarks/mcts_speed.py --compile): 0.5-1.16× the eager search, so the recipes search eager."""
     net.eval()
     if channels_last is None:
         channels_last = getattr(net, "sizes", {}).get("board_size", 0) >= 9
     fmt = torch.channels_last if channels_last else torch.contiguous_format
     net.to(memory_format=fmt)
+    forward = torch.compile(net, dynamic=True) if compile else net
 
     @torch.inference_mode()
     def evaluate(states):
-        obs = torch.as_tensor(states.observation(), device=device).contiguous(memory_format=fmt)
-        logits, v = net(obs)
-        return torch.softmax(logits.float(), -1).cpu().numpy(), v.float().cpu().numpy()
+        obs = torch.as_tensor(states.observation(), device=device)
+        n = len(obs)
+        if compile and n == 1:
+            obs = torch.cat([obs, obs])
+        logits, v = forward(obs.contiguous(memory_format=fmt))
+        return torch.softmax(logits[:n].float(), -1).cpu().numpy(), v[:n].float().cpu().numpy()
 
     return evaluate
 

@@ -1,5 +1,5 @@
-"""Smoke test of benchmarks/distributed_scaling.py: the single-process side, one Ray actor and the same with two
-data-parallel learners, on CartPole-v1 for a few batches; the table and the JSON lines hold every figure."""
+"""Smoke test of benchmarks/distributed_scaling.py: the single-process side and one Ray actor on CartPole-v1 for a
+few batches; the table and the JSON lines hold every figure, the time to the target included."""
 
 import json
 import sys
@@ -15,18 +15,23 @@ def test_to_target_is_the_first_evaluation_at_or_above_the_target():
     assert distributed_scaling.to_target(s, 501.0) == (None, None)
 
 
+def test_side_names_and_shapes():
+    names = distributed_scaling.side_names([1, 2], [1, 2])
+    assert names == ["ppo", "ray×1", "ray×2", "ray×2/k2"]
+    assert [distributed_scaling.side_shape(n, 2) for n in names] == [(2, 1), (1, 1), (2, 1), (2, 2)]
+
+
 @pytest.mark.slow
-def test_sides_with_one_and_two_learners_report_time_to_target(tmp_path, monkeypatch, capsys):
+def test_a_ray_side_and_the_single_process_report_time_to_target(tmp_path, monkeypatch, capsys):
+    """(The --num-learners sides pass num_learners through; their equivalence is tests/recipes/test_distributed_ppo's.)"""
     monkeypatch.setattr(distributed_scaling, "OUT", tmp_path)
     monkeypatch.setattr(sys, "argv", ["distributed_scaling", "--env", "CartPole-v1", "--frames", "1024", "--quick",
-                                      "--actors", "1", "--learners", "1", "2", "--envs-per-actor", "4",
-                                      "--target", "5"])
+                                      "--actors", "1", "--envs-per-actor", "4", "--target", "5"])
     distributed_scaling.main()
     rows = [json.loads(line) for line in (tmp_path / "CartPole-v1.jsonl").read_text().splitlines()]
-    assert [r["side"] for r in rows] == ["ppo", "ray×1", "ray×1/k2"]
-    assert [r.get("num_learners") for r in rows] == [None, 1, 2]
+    assert [r["side"] for r in rows] == ["ppo", "ray×1"] and rows[1]["num_learners"] == 1
     for r in rows:  # every CartPole episode scores ≥ 8, so the first evaluation reaches 5
         assert r["frames"] >= 1024 and r["sps"] > 0 and r["frames_to_target"] == 512
         assert 0 < r["wall_to_target_s"] <= r["wall_s"]
     out = capsys.readouterr().out
-    assert "ray×1/k2" in out and "projection" in out
+    assert "ray×1" in out and "projection" in out

@@ -106,6 +106,29 @@ def test_the_book_layout_loads_with_its_sizes_read_from_the_state_dict():
     assert torch.equal(book(x)[0], net(x)[0])
 
 
+@pytest.mark.slow
+def test_the_compiled_evaluator_gives_the_eager_priors_and_values_for_any_leaf_count():
+    """network_evaluator(compile=True): the same prior and v as eager (to float rounding), for 1, 5 and 16 leaves
+    (one graph: a single leaf is padded to two), and after new weights are loaded into the network."""
+    from envs.board import Go
+    from modules.az_network import AlphaZeroNet, network_evaluator
+    from modules.players import random_player
+
+    torch.manual_seed(0)
+    net = AlphaZeroNet(9, 82, num_blocks=1, filters=8, fc=8)
+    eager, compiled = network_evaluator(net), network_evaluator(net, compile=True)
+    rng = np.random.default_rng(0)
+    for n in (16, 1, 5):
+        g = Go(n, 9)
+        for _ in range(6):
+            g.step(random_player(g, rng), check=False)
+        for a, b in zip(eager(g), compiled(g)):
+            assert a.shape == b.shape and np.allclose(a, b, atol=1e-5)
+    with torch.no_grad():
+        net.value_head[4].weight.mul_(-1)  # new weights in the same network: seen without a recompile
+    assert np.allclose(eager(g)[1], compiled(g)[1], atol=1e-5)
+
+
 @needs_gnugo
 def test_a_full_game_against_gnu_go_finishes_with_no_illegal_move(tmp_path):
     proc = run(["recipes.gtp_referee", "--black", "python -m recipes.alphazero_gtp --num-simulations 16",
