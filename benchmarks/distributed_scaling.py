@@ -14,8 +14,8 @@ per update differs only where the total envs do.
 
 Printed per side: env frames/s (over the run, evaluations and Ray start-up included), wall time, final evaluation,
 the frames and the wall time (the run's own clock, summary.json's eval_wall_s) to the first evaluation at --target
-or above (HalfCheetah-v5 3,000, CartPole-v1 475), and for the Ray sides the learner's update time per iteration, the time the learner waited for the rollouts, and
-the broadcast of θ (put + the slowest actor's fetch).
+or above (HalfCheetah-v5 3,000, CartPole-v1 475), and for the Ray sides the learner's update time per iteration,
+the time the learner waited for the rollouts, and the broadcast of θ (put + the slowest actor's fetch).
 
 Projection (Amdahl, written in the README as a projection, not a measurement): one iteration with A actors, each
 on its own core, takes t(A) = t_roll + A·(t_learn,1 + t_bcast,1) — the rollout (T steps of E envs) runs in parallel,
@@ -42,8 +42,8 @@ TARGETS = {"HalfCheetah-v5": 3000.0, "CartPole-v1": 475.0}
 
 def to_target(summary: dict, target: float | None) -> tuple[int | None, float | None]:
     """Frames and wall seconds at the first evaluation whose mean return reaches ``target`` (None, None if none)."""
-    for (frames, ret), wall in zip(summary["eval_history"], summary["eval_wall_s"]):
-        if target is not None and ret >= target:
+    for (frames, ret), wall in zip(summary["eval_history"], summary["eval_wall_s"]) if target is not None else ():
+        if ret >= target:
             return frames, wall
     return None, None
 
@@ -53,7 +53,8 @@ def run_side(name: str, env: str, frames: int, actors: int, envs_per_actor: int,
     from recipes import distributed_ppo, ppo
 
     common = dict(env=env, seed=seed, total_frames=frames, logger="none", quiet=True,
-                  run_dir=str(OUT / "runs" / f"{name.replace('/', '-')}-seed{seed}"), eval_every=eval_every or (frames // 2 if quick else frames // 4),
+                  run_dir=str(OUT / "runs" / f"{name.replace('/', '-')}-seed{seed}"),
+                  eval_every=eval_every or (frames // 2 if quick else frames // 4),
                   eval_episodes=2 if quick else 10, checkpoint_every=frames)
     t0 = time.perf_counter()
     if name == "ppo":

@@ -82,7 +82,8 @@ class Config(LearningConfig):
     gamma: float = 0.99
     """discount factor γ (finite MDPs: 0.9)"""
     lr: float = 0.01
-    """α: step size of w ← w + α (G_t − Q(S_t, A_t)) x(S_t, A_t) (the book's CartPole: 0.0025; finite MDPs: 0.01)"""
+    """α: step size of w ← w + α (G_t − Q(S_t, A_t)) x(S_t, A_t) (the book's CartPole: 0.0025; finite MDPs:
+    0.01)"""
     lr_anneal: bool = True
     """CartPole: decay α linearly to 0 over total_frames, so the final w is a settled one (the book: constant)"""
     bootstrap_truncated: bool = True

@@ -177,8 +177,8 @@ class Trainer:
         state = {name: obj.state_dict() for name, obj in self.tracked.items()
                  if name != "buffer" or self.cfg.checkpoint_buffer}
         state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
-                            "eval_extras": self.eval_extras, "eval_wall_s": self.eval_wall_s, "curves": self.curves, "train_returns": self.train_returns,
-                            "wall": self.wall_time_s, "rng": _rng_state()}
+                            "eval_extras": self.eval_extras, "eval_wall_s": self.eval_wall_s, "curves": self.curves,
+                            "train_returns": self.train_returns, "wall": self.wall_time_s, "rng": _rng_state()}
         return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
     def save_best(self, k: int, value: float) -> Path:
@@ -325,7 +325,8 @@ class Trainer:
                f"mean_last3_eval_{m}": sum(evals[-3:]) / len(evals[-3:]) if evals else None},
             best_eval_frames=max(self.eval_history, key=lambda fv: fv[1])[0] if evals else None,
             final_train_return=sum(last) / len(last) if last else None,
-            eval_history=self.eval_history, eval_wall_s=self.eval_wall_s, wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
+            eval_history=self.eval_history, eval_wall_s=self.eval_wall_s,
+            wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
             **self._extra_summary(), **results)
         if evals:
             self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "

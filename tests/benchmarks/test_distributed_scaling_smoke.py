@@ -23,7 +23,8 @@ def test_side_names_and_shapes():
 
 @pytest.mark.slow
 def test_a_ray_side_and_the_single_process_report_time_to_target(tmp_path, monkeypatch, capsys):
-    """(The --num-learners sides pass num_learners through; their equivalence is tests/recipes/test_distributed_ppo's.)"""
+    """(The --num-learners sides pass num_learners through; their equivalence is tested in
+    tests/recipes/test_distributed_ppo.py.)"""
     monkeypatch.setattr(distributed_scaling, "OUT", tmp_path)
     monkeypatch.setattr(sys, "argv", ["distributed_scaling", "--env", "CartPole-v1", "--frames", "1024", "--quick",
                                       "--actors", "1", "--envs-per-actor", "4", "--target", "5"])
