@@ -7,7 +7,7 @@
 Sides, each run once per seed, one after the other (interleaved, in an order that rotates with the seed, so a
 change in the machine's load hits every side alike):
 
-* ours: ``recipes.dqn.train(dqn.Config(...))``: a TorchRL ``Collector`` over a ``GymWrapper``'d gymnasium
+* ours: ``recipes.dqn.train(dqn.Config(...))``: a TorchRL ``Collector`` over a ``VecGymEnv``'d gymnasium
   ``SyncVectorEnv``, ``QValueActor`` + ``EGreedyModule``, ``TensorDictReplayBuffer``, ``DQNLoss``,
   ``HardUpdate``, and the shared Trainer (evaluation, checkpoint at 50k frames and at the end, learning-curve
   plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer / buffer methods (timers

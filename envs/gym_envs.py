@@ -4,9 +4,10 @@
     env = make_gym_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training form
     env = make_gym_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
 
-Every env is a gymnasium sync vector env inside one TorchRL ``GymWrapper``, so a batch of N envs costs one
-TorchRL step (TorchRL adds ~0.3-1 ms per step on this CPU; batching amortises it). Vector envs reset
-themselves in the same step; TorchRL puts the true final observation in ``("next", "observation")``.
+Every env is a gymnasium sync vector env inside one TorchRL env (``envs/vec_gym.VecGymEnv``: GymWrapper's data
+with less work per step), so a batch of N envs costs one TorchRL step (TorchRL adds ~0.5 ms per step on this CPU;
+batching amortises it). Vector envs reset themselves in the same step; the true final observation is in
+``("next", "observation")``.
 Each env's ``("next", "episode_reward")`` sums the raw reward, so Atari reports the game score while
 learning from clipped rewards.
 """
@@ -18,14 +19,13 @@ import copy
 import gymnasium as gym
 import numpy as np
 import torch
-from torchrl.envs import (CatFrames, Compose, DoubleToFloat, GymWrapper, RenameTransform, RewardClipping, RewardSum,
-                          Transform, TransformedEnv, UnsqueezeTransform)
-from torchrl.envs.libs.gym import default_info_dict_reader
-from torchrl.data import Unbounded
+from torchrl.envs import (CatFrames, Compose, DoubleToFloat, RenameTransform, RewardClipping, RewardSum, Transform,
+                          TransformedEnv, UnsqueezeTransform)
 
 import envs.deep_sea  # noqa: F401  (registers DeepSea-v0)
 from envs.obs_norm import RunningObsNorm
 from envs.errors import ConfigError
+from envs.vec_gym import VecGymEnv
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
 ATARI_MAX_FRAMES = 108_000  # the book's 30-minute episode limit, in emulator frames
@@ -167,13 +167,14 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     make_one = (lambda: _atari(env_id, sticky_actions, render, noop_max, max_episode_frames)) if atari else (
         lambda: gym.make(gym_id(env_id), render_mode="rgb_array" if render else None, **(env_kwargs or {})))
     vec = gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-    base = GymWrapper(vec, device="cpu")
+    info = {}
+    if atari:
+        info["life_lost"] = torch.bool
+        if is_montezuma(env_id):
+            info["rooms_visited"] = torch.int64
+    base = VecGymEnv(vec, info_specs=info)
     transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
     if atari:
-        info = {"life_lost": Unbounded(shape=(num_envs,), dtype=torch.bool)}
-        if is_montezuma(env_id):
-            info["rooms_visited"] = Unbounded(shape=(num_envs,), dtype=torch.int64)
-        base.set_info_dict_reader(default_info_dict_reader(list(info), spec=info))
         transforms += [
             RenameTransform(["observation"], ["pixels"], create_copy=False),
             UnsqueezeTransform(dim=-3, in_keys=["pixels"]),  # [84, 84] → [1, 84, 84]
@@ -191,8 +192,7 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     space = base.action_spec.space
     if hasattr(space, "low"):  # Box actions: clip what the env receives, keep what the policy sampled
         transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
-    env = base.append_transform(Compose(*transforms)) if isinstance(base, TransformedEnv) else TransformedEnv(
-        base, Compose(*transforms))  # a vector GymWrapper already comes as a TransformedEnv
+    env = TransformedEnv(base, Compose(*transforms))
     env.set_seed(seed)
     return env
 
@@ -223,14 +223,10 @@ def obs_dim(env) -> int:
 
 
 def forget_last_step(env) -> None:
-    """Makes the next ``env.reset()`` a full reset. TorchRL 0.14.1's VecGymEnvTransform reads a reset without
-    "_reset" as a reset of the envs that were done at the last step and writes the last step's observations back
-    for all envs (stale ones for the envs that were not done, while gymnasium did reset them)."""
-    from torchrl.envs.transforms import VecGymEnvTransform
-
-    for t in env.transform.modules() if hasattr(env, "transform") else ():
-        if isinstance(t, VecGymEnvTransform):
-            t._memo.clear()
+    """Makes the next ``env.reset()`` a full reset, whatever the last step ended (VecGymEnv.forget_last_step)."""
+    base = env.base_env if hasattr(env, "base_env") else env
+    if isinstance(base, VecGymEnv):
+        base.forget_last_step()
 
 
 # --- saving the envs' state mid-episode (exact resume without cutting episodes) --------------------------

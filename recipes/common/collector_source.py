@@ -6,8 +6,8 @@
         tr.track(..., source=source)
         for data in tr.batches(source): ...
 
-Everything that knows about gymnasium and the Collector lives here: seeding, TorchRL 0.14.1's stale-observation
-workaround, the training episodes' returns, rendering video frames. The run loop (learning.py) only sees the
+Everything that knows about gymnasium and the Collector lives here: seeding, fresh episodes after a restart
+(forget_last_step), the training episodes' returns, rendering video frames. The run loop (learning.py) only sees the
 source protocol: next() → batch, frames(batch), episode_returns(batch), state_dict()/load_state_dict(), close().
 
 Exact resume without cutting episodes: a checkpoint holds the envs mid-episode (every gymnasium env's state and

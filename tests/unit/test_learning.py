@@ -68,10 +68,10 @@ def test_evaluate_is_deterministic_given_a_seed_and_leaves_global_rngs_alone():
 
 
 def test_evaluate_starts_from_fresh_episodes_whatever_came_before():
-    """Every evaluation must see the same observations for the same seed, from the first step on. TorchRL 0.14.1's
-    VecGymEnvTransform reads ``env.reset()`` after a step in which some (not all) envs finished as a reset of
-    those envs only and writes the last step's observations back for every env, while gymnasium did reset them all:
-    the policy's first observation is then stale (and a training batch gets (s_old, a, r, s'_new) transitions)."""
+    """Every evaluation must see the same observations for the same seed, from the first step on: a reset after a
+    step in which some (not all) envs finished must not hand back the last step's observations, while gymnasium
+    reset every env (TorchRL 0.14.1's VecGymEnvTransform did; the policy's first observation was then stale and a
+    training batch got (s_old, a, r, s'_new) transitions)."""
     torch.manual_seed(0)
     env = make_gym_env("CartPole-v1", num_envs=3, seed=1, train=False)
     actor = QValueActor(mlp_q_net(4, 2, (16,)), in_keys=["observation"], spec=env.action_spec)
