@@ -64,7 +64,7 @@ class VecGymEnv(EnvBase):
     def _step(self, tensordict):
         action = tensordict.get("action")
         action = action.argmax(-1) if self._one_hot else action
-        obs, reward, terminated, truncated, info = self._env.step(action.numpy())
+        obs, reward, terminated, truncated, info = self._env.step(action.detach().numpy())
         done = terminated | truncated
         self._next_obs = self._obs(obs)
         next_obs = self._next_obs

@@ -1,9 +1,11 @@
 """What TorchRL lacks for the book's policy-gradient recipes: the γ^t weights of REINFORCE, a critic-free
-policy-gradient loss, and reward scaling by the running std of the return.
+policy-gradient loss, reward scaling by the running std of the return, and PPO's clipped loss with less work
+per call.
 
     w = gamma_t(done, γ)                             # γ^t, t = step index inside its episode
     loss = PolicyGradientLoss(actor)(td)             # −mean(log π(a_t|s_t) · advantage_t) − c_H · H(π)
     reward = ReturnScaler(γ)(reward, done)           # r_t / std(running discounted return)
+    loss = LeanClipPPOLoss(actor, critic, ...)       # TorchRL's ClipPPOLoss, the same losses and gradients
 
 Monte Carlo returns G_t are modules/returns.py's ``discounted_returns``; whole-episode batches are
 modules/episodes.py's ``EpisodeBatcher``. TorchRL's ReinforceLoss and A2CLoss both demand a critic, so plain
@@ -15,6 +17,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
+from torchrl.objectives import ClipPPOLoss
 
 from envs.running_stats import RunningMeanStd
 from modules.returns import discounted_returns
@@ -87,3 +90,44 @@ class ReturnScaler(nn.Module):
             self.g = self.g * (~done[:, t, 0])
         self.stats.update(torch.stack(returns))
         return reward / torch.sqrt(self.stats.var + 1e-8).to(reward.dtype)
+
+
+class LeanClipPPOLoss(ClipPPOLoss):
+    """TorchRL's ClipPPOLoss (the same constructor, value estimator, keys and clip-ε buffer) whose forward
+    computes only what the update needs:
+
+        ρ_t = π_θ(a_t|s_t) / π_θ_old(a_t|s_t)
+        loss_objective = −mean min(ρ_t A_t, clip(ρ_t, 1 − ε, 1 + ε) A_t)
+        loss_entropy = −c_H mean H(π_θ(·|s_t)),   loss_critic = c_V mean (V_w(s_t) − target)²  (or Huber)
+
+    and logs clip_fraction, kl_approx, entropy and explained_variance. What it leaves out, per minibatch: the
+    batch clone, the ESS and max/mean ratio diagnostics and the functional parameter swap (it is built with
+    functional=False: the actor's and critic's own parameters are the loss's). On CartPole's 64-frame minibatches
+    that is ~30% of a whole gradient step (benchmarks/ppo_speed.py, README). tests/unit/test_pg_parts.py checks
+    that both give the same losses and gradients on the same batch, clipped and not."""
+
+    def __init__(self, actor, critic, **kwargs):
+        for option in ("normalize_advantage", "clip_value", "functional"):
+            if kwargs.get(option):
+                raise ValueError(f"LeanClipPPOLoss does not take {option}=True (use ClipPPOLoss)")
+        kwargs.pop("functional", None)
+        super().__init__(actor, critic, functional=False, **kwargs)
+
+    def forward(self, td: TensorDictBase) -> TensorDict:
+        td = td.copy()  # the critic writes V_w(s_t) into it: not into the caller's batch
+        advantage = td.get(self.tensor_keys.advantage)
+        log_weight, dist, kl_approx, _ = self._log_weight(td, adv_shape=advantage.shape[:-1])  # log ρ_t
+        clipped = log_weight.clamp(*self._clip_bounds)  # log clip(ρ_t, 1 − ε, 1 + ε)
+        gain = torch.minimum(log_weight.exp() * advantage, clipped.exp() * advantage)
+        out = {"loss_objective": -gain.mean(), "kl_approx": kl_approx.detach().mean(),
+               "clip_fraction": (clipped != log_weight).float().mean().detach()}
+        if self.entropy_bonus:
+            entropy = self._get_entropy(dist, adv_shape=advantage.shape[:-1])
+            out["entropy"] = entropy.detach().mean()
+            out["loss_entropy"] = self._weighted_loss_entropy(entropy).mean()
+        if self._has_critic:
+            loss_critic, _, explained_variance = self.loss_critic(td)
+            out["loss_critic"] = loss_critic.mean()
+            if explained_variance is not None:
+                out["explained_variance"] = explained_variance
+        return TensorDict(out)

@@ -235,3 +235,45 @@ def test_return_scaler_divides_rewards_by_the_std_of_the_running_return():
         g = g * (~done[:, t, 0])
     std = torch.stack(returns).reshape(-1).double().var(unbiased=False).sqrt()
     torch.testing.assert_close(scaled, reward / std.float(), rtol=1e-3, atol=1e-5)
+
+
+@pytest.mark.parametrize("env_id, shared, entropy", [("CartPole-v1", False, 0.01), ("CartPole-v1", True, 0.01),
+                                                     ("InvertedPendulum-v5", False, 0.0),
+                                                     ("InvertedPendulum-v5", False, 0.1)])
+def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
+    """On the same batch, with some ratios far outside 1 ± ε: the same losses and the same gradients."""
+    env = make_gym_env(env_id, num_envs=4, seed=0)
+    torch.manual_seed(5)
+    actor, critic = make_actor_critic(env, shared=shared)
+    with torch.no_grad():
+        td = env.rollout(16, actor, break_when_any_done=False).reshape(-1)
+    td["action_log_prob"] = td["action_log_prob"].detach() + torch.randn(td.shape) * 0.5  # ρ spread around 1
+    td["advantage"], td["value_target"] = torch.randn(td.shape + (1,)), torch.randn(td.shape + (1,))
+    outs, grads = {}, {}
+    for impl in ("torchrl", "lean"):
+        cfg = ppo.Config(env=env_id, loss_impl=impl, entropy_coef=entropy, clip_epsilon=0.1)
+        loss = ppo.make_loss(cfg, actor, critic)
+        params = list(loss.parameters())
+        torch.manual_seed(6)  # (an entropy without a closed form is estimated by sampling)
+        out = loss(td.clone())
+        for p in params:
+            p.grad = None
+        sum(v for k, v in out.items() if k.startswith("loss_")).backward()
+        outs[impl] = {k: v.detach() for k, v in out.items() if k.startswith("loss_") or k == "clip_fraction"}
+        grads[impl] = [p.grad.clone() if p.grad is not None else None for p in params]
+    assert outs["torchrl"].keys() == outs["lean"].keys()
+    assert 0 < float(outs["lean"]["clip_fraction"]) < 1
+    for k in outs["torchrl"]:
+        torch.testing.assert_close(outs["lean"][k], outs["torchrl"][k], rtol=1e-6, atol=1e-7, msg=k)
+    for a, b in zip(grads["torchrl"], grads["lean"], strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            torch.testing.assert_close(b, a, rtol=1e-6, atol=1e-7)
+
+
+def test_lean_ppo_loss_refuses_what_it_does_not_compute(cartpole):
+    from modules.pg_losses import LeanClipPPOLoss
+
+    actor, critic = make_actor_critic(cartpole)
+    with pytest.raises(ValueError, match="normalize_advantage"):
+        LeanClipPPOLoss(actor, critic, normalize_advantage=True)
