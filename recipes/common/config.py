@@ -123,12 +123,22 @@ def resolved(cfg) -> dict:
 # --- CLI ---------------------------------------------------------------------------------------
 def configure_process() -> None:
     """The process-wide settings of a run, made once by the CLI entry (and by tests/conftest.py)."""
+    import importlib.util
     import logging
     import os
+    import sys
 
     import torch
 
     torch.set_num_threads(1)  # more threads make small-tensor work slower on this kind of machine
+    # Checking a distribution's arguments costs ~15% of a policy call here; the recipes' actions come from the
+    # policy itself, and a NaN still stops the run at the loss (the NaN guard).
+    torch.distributions.Distribution.set_default_validate_args(False)
+    # tensordict 0.14's TensorDict.from_any, called for every tensor a TensorDictModule writes (each policy and
+    # value call), ends in importlib.util.find_spec("pandas"): 78 µs a call, a walk over sys.path each time when
+    # pandas is not installed. A None in sys.modules gives the same "not installed" at once.
+    if "pandas" not in sys.modules and importlib.util.find_spec("pandas") is None:
+        sys.modules["pandas"] = None
     if not os.environ.get("DISPLAY"):
         os.environ.setdefault("MUJOCO_GL", "egl")  # MuJoCo renders video frames headless (no X server here)
     logging.getLogger("torchrl").setLevel(logging.WARNING)  # TorchRL logs spec checks at INFO on every env build
