@@ -6,7 +6,7 @@ import torch
 from torchrl.envs import Compose, RewardSum, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from benchmarks.env_overhead import gymwrapper_env, same_step_vec
+from benchmarks.overhead import gymwrapper_env, same_step_vec
 from envs.gym_envs import forget_last_step, make_gym_env
 from envs.vec_gym import VecGymEnv
 

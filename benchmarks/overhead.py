@@ -1,0 +1,204 @@
+"""Issue 14's overhead cuts, piece by piece, before and now, in one run:
+
+* env step: gymnasium's own ``SyncVectorEnv.step``; TorchRL's ``GymWrapper`` (+ RewardSum), the env path before;
+  ``envs/vec_gym.VecGymEnv`` (+ RewardSum), what ``make_gym_env`` builds now; and the Collector with the PPO
+  policy on top of each;
+* policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling, with
+  ``torch.distributions`` argument checks on (before) and off (now, ``configure_process``);
+* PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
+  (before) and ``modules/pg_losses.LeanClipPPOLoss`` (now).
+
+    python -m benchmarks.overhead                         # CartPole-v1, 8 envs, 5 interleaved rounds
+    python -m benchmarks.overhead --env HalfCheetah-v5 --num-envs 64
+
+Every env case steps the same envs with the same actions (a balancing heuristic on CartPole, so that episodes
+run long as in training; random actions elsewhere). The cases take turns, round after round, so that a busy
+machine slows all of them alike; tables give the median [min-max] over rounds in milliseconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from torchrl.collectors import Collector
+from torchrl.envs import Compose, GymWrapper, RewardSum
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
+from envs.gym_envs import gym_id, make_gym_env
+from recipes import ppo
+from recipes.common.config import configure_process
+from recipes.common.learning import gradient_step
+from recipes.common.on_policy import make_networks, make_optimizer
+
+FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "recipes/common/config.py",
+         "benchmarks/overhead.py")
+
+
+def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
+    return gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+
+
+def gymwrapper_env(make_one, num_envs: int, seed: int):
+    """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with RewardSum."""
+    env = GymWrapper(same_step_vec(make_one, num_envs), device="cpu")  # a TransformedEnv (VecGymEnvTransform)
+    env = env.append_transform(Compose(RewardSum(in_keys=["reward"], out_keys=["episode_reward"])))
+    env.set_seed(seed)
+    return env
+
+
+def heuristic_actions(space, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    if isinstance(space, gym.spaces.Discrete) and obs.shape[-1] == 4:  # CartPole: push towards the falling side
+        return (obs[:, 2] + 0.5 * obs[:, 3] > 0).astype(np.int64)
+    if isinstance(space, gym.spaces.Discrete):
+        return rng.integers(0, space.n, size=obs.shape[0])
+    return rng.uniform(space.low, space.high, size=(obs.shape[0],) + space.shape).astype(np.float32)
+
+
+def ms_per_call(fn, calls: int) -> float:
+    t = time.perf_counter()
+    for i in range(calls):
+        fn(i)
+    return (time.perf_counter() - t) / calls * 1e3
+
+
+# --- the pieces ------------------------------------------------------------------------------------------
+def gymnasium_step(env_id: str, n: int, seed: int):
+    vec = same_step_vec(lambda: gym.make(gym_id(env_id)), n)
+    rng, space = np.random.default_rng(seed), vec.single_action_space
+    state = {"obs": vec.reset(seed=seed)[0]}
+
+    def step(_):
+        state["obs"] = vec.step(heuristic_actions(space, state["obs"], rng))[0]
+    return step
+
+
+def torchrl_step(env, env_id: str, seed: int):
+    """One ``step_and_maybe_reset``, as the Collector calls it."""
+    space, rng = gym.make(gym_id(env_id)).action_space, np.random.default_rng(seed)
+    state = {"td": env.reset()}
+
+    def step(_):
+        a = torch.as_tensor(heuristic_actions(space, state["td"]["observation"].numpy(), rng))
+        state["td"]["action"] = torch.nn.functional.one_hot(a, space.n) if hasattr(space, "n") else a
+        state["td"] = env.step_and_maybe_reset(state["td"])[1]
+    return step
+
+
+def collector_step(env, actor):
+    """One batched env step of a Collector acting with the PPO recipe's policy (64 steps per batch)."""
+    collector = Collector(env, actor, frames_per_batch=env.batch_size[0] * 64, total_frames=-1,
+                          auto_register_policy_transforms=False)
+    it = iter(collector)
+    next(it)  # the first batch builds the collector's buffers
+
+    def step(i):
+        if i % 64 == 0:
+            next(it)
+    return step
+
+
+def policy_call(actor, obs, validate: bool):
+    td = obs.select("observation")
+
+    def call(_):
+        torch.distributions.Distribution.set_default_validate_args(validate)
+        with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+            actor(td.clone())
+        torch.distributions.Distribution.set_default_validate_args(False)
+    return call
+
+
+def ppo_gradient_step(cfg: ppo.Config, env, impl: str, minibatches: list):
+    torch.manual_seed(0)
+    actor, critic = make_networks(cfg, env, critic=True)
+    loss = ppo.make_loss(ppo.Config(env=cfg.env, loss_impl=impl), actor, critic)
+    optim = make_optimizer(cfg, loss, actor, critic)
+    params = [p for group in optim.param_groups for p in group["params"]]
+
+    def step(i):
+        losses = loss(minibatches[i % len(minibatches)])
+        gradient_step(optim, sum(v for k, v in losses.items() if k.startswith("loss_")), params, cfg.max_grad_norm)
+    return step
+
+
+def ppo_minibatches(cfg: ppo.Config, env, actor) -> list:
+    """The recipe's minibatches of one collected batch, A_t estimated (as update_on_batch gives them)."""
+    loss = ppo.make_loss(cfg, actor, make_networks(cfg, env, critic=True)[1])
+    collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
+                          auto_register_policy_transforms=False)
+    data = next(iter(collector))
+    with torch.no_grad():
+        loss.value_estimator(data)
+    flat = data.reshape(-1)
+    return [flat[torch.randperm(flat.shape[0])[:cfg.minibatch_size or flat.shape[0]]] for _ in range(32)]
+
+
+# --- the run -----------------------------------------------------------------------------------------------
+def main(argv=None) -> dict:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="CartPole-v1", help="gymnasium id (default CartPole-v1)")
+    p.add_argument("--num-envs", type=int, default=8, help="envs stepped as one batch (default 8, the PPO recipe's "
+                   "on CartPole; its MuJoCo preset has 64)")
+    p.add_argument("--calls", type=int, default=1000, help="calls per case and round (default 1000)")
+    p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
+    p.add_argument("--out", default="benchmarks/out/overhead.json", help="where the raw numbers go")
+    args = p.parse_args(argv)
+    for name, value in (("--num-envs", args.num_envs), ("--calls", args.calls), ("--rounds", args.rounds)):
+        if value < 1:
+            p.error(f"{name} must be ≥ 1, got {value}")
+    configure_process()
+    n, calls, env_id = args.num_envs, args.calls, args.env
+    cfg = ppo.Config(env=env_id, num_envs=n)
+    before_env = gymwrapper_env(lambda: gym.make(gym_id(env_id)), n, 0)
+    now_env = make_gym_env(env_id, num_envs=n, seed=0)
+    torch.manual_seed(0)
+    actor, _ = make_networks(cfg, now_env, critic=True)
+    minibatches = ppo_minibatches(cfg, make_gym_env(env_id, num_envs=n, seed=1), actor)
+    obs = now_env.reset()
+    groups = {
+        "env step": {
+            "gymnasium SyncVectorEnv.step": gymnasium_step(env_id, n, 0),
+            "before: GymWrapper + RewardSum": torchrl_step(before_env, env_id, 0),
+            "now: VecGymEnv + RewardSum": torchrl_step(now_env, env_id, 0),
+            "before: Collector + PPO policy over GymWrapper": collector_step(before_env, actor),
+            "now: Collector + PPO policy over VecGymEnv": collector_step(now_env, actor),
+        },
+        "policy call (sampling)": {
+            "before: argument checks on": policy_call(actor, obs, True),
+            "now: argument checks off": policy_call(actor, obs, False),
+        },
+        f"PPO gradient step ({minibatches[0].numel()}-frame minibatch)": {
+            "before: ClipPPOLoss": ppo_gradient_step(cfg, now_env, "torchrl", minibatches),
+            "now: LeanClipPPOLoss": ppo_gradient_step(cfg, now_env, "lean", minibatches),
+        },
+    }
+    ms = {g: {k: [] for k in cases} for g, cases in groups.items()}
+    loads = [loadavg()]
+    for r in range(args.rounds):
+        for g, cases in groups.items():
+            for name, fn in cases.items():
+                ms[g][name].append(ms_per_call(fn, calls // 2 if g.startswith("PPO") else calls))
+        loads.append(loadavg())
+        log(f"round {r + 1}/{args.rounds} done, load {loads[-1]}")
+    print(f"{env_id}, {n} envs, {args.rounds} interleaved rounds; load {loads[0]} → {loads[-1]}")
+    for g, cases in ms.items():
+        first = median(next(iter(cases.values())))
+        print(f"\n| {g} | ms per call | × first row |\n|---|---|---|")
+        for name, v in cases.items():
+            print(f"| {name} | {fmt_range(v, '.3f')} | {median(v) / first:.2f}× |")
+        befores, nows = [k for k in cases if k.startswith("before")], [k for k in cases if k.startswith("now")]
+        for b, now in zip(befores, nows):  # (the cases are listed in before/now pairs)
+            print(f"{now} / {b}: {median(cases[now]) / median(cases[b]):.2f}×")
+    out = dict(env=env_id, num_envs=n, calls=calls, rounds=args.rounds, ms=ms, load=loads, source=source_state(FILES))
+    write_results(Path(args.out), out)
+    return out
+
+
+if __name__ == "__main__":
+    main()
