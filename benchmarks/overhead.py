@@ -26,11 +26,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, GymWrapper, RewardSum
+from torchrl.envs import Compose, DoubleToFloat, GymWrapper, RewardSum
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
-from envs.gym_envs import gym_id, make_gym_env
+from envs.gym_envs import ClipAction, gym_id, make_gym_env
 from recipes import ppo
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
@@ -45,9 +45,16 @@ def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
 
 
 def gymwrapper_env(make_one, num_envs: int, seed: int):
-    """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with RewardSum."""
+    """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with make_gym_env's
+    transforms (RewardSum; MuJoCo: DoubleToFloat; Box actions: ClipAction; no observation normalisation)."""
     env = GymWrapper(same_step_vec(make_one, num_envs), device="cpu")  # a TransformedEnv (VecGymEnvTransform)
-    env = env.append_transform(Compose(RewardSum(in_keys=["reward"], out_keys=["episode_reward"])))
+    transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]
+    if env.observation_spec["observation"].dtype == torch.float64:
+        transforms.append(DoubleToFloat())
+    space = env.action_spec.space
+    if hasattr(space, "low"):
+        transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
+    env = env.append_transform(Compose(*transforms))
     env.set_seed(seed)
     return env
 
@@ -164,8 +171,8 @@ def main(argv=None) -> dict:
     groups = {
         "env step": {
             "gymnasium SyncVectorEnv.step": gymnasium_step(env_id, n, 0),
-            "before: GymWrapper + RewardSum": torchrl_step(before_env, env_id, 0),
-            "now: VecGymEnv + RewardSum": torchrl_step(now_env, env_id, 0),
+            "before: GymWrapper + transforms": torchrl_step(before_env, env_id, 0),
+            "now: VecGymEnv + transforms (make_gym_env)": torchrl_step(now_env, env_id, 0),
             "before: Collector + PPO policy over GymWrapper": collector_step(before_env, actor),
             "now: Collector + PPO policy over VecGymEnv": collector_step(now_env, actor),
         },

@@ -11,5 +11,5 @@ def test_overhead_benchmark_runs_every_case(tmp_path, capsys):
     assert all(len(v) == 1 and v[0] > 0 for cases in out["ms"].values() for v in cases.values())
     assert json.loads((tmp_path / "o.json").read_text())["env"] == "CartPole-v1"
     printed = capsys.readouterr().out
-    assert "now: VecGymEnv + RewardSum / before: GymWrapper + RewardSum" in printed
+    assert "now: VecGymEnv + transforms (make_gym_env) / before: GymWrapper + transforms" in printed
     assert "now: LeanClipPPOLoss / before: ClipPPOLoss" in printed
