@@ -48,15 +48,20 @@ def gymwrapper_env(make_one, num_envs: int, seed: int):
     """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with make_gym_env's
     transforms (RewardSum; MuJoCo: DoubleToFloat; Box actions: ClipAction; no observation normalisation)."""
     env = GymWrapper(same_step_vec(make_one, num_envs), device="cpu")  # a TransformedEnv (VecGymEnvTransform)
-    transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]
-    if env.observation_spec["observation"].dtype == torch.float64:
-        transforms.append(DoubleToFloat())
-    space = env.action_spec.space
-    if hasattr(space, "low"):
-        transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
-    env = env.append_transform(Compose(*transforms))
+    env = env.append_transform(Compose(*plain_transforms(env)))
     env.set_seed(seed)
     return env
+
+
+def plain_transforms(base) -> list:
+    """make_gym_env's transforms for a non-Atari env without observation normalisation."""
+    transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]
+    if base.observation_spec["observation"].dtype == torch.float64:
+        transforms.append(DoubleToFloat())
+    space = base.action_spec.space
+    if hasattr(space, "low"):
+        transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
+    return transforms
 
 
 def heuristic_actions(space, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:

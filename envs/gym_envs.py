@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from torchrl.envs import (CatFrames, Compose, DoubleToFloat, RenameTransform, RewardClipping, RewardSum, Transform,
                           TransformedEnv, UnsqueezeTransform)
+from torchrl.envs.utils import check_env_specs
 
 import envs.deep_sea  # noqa: F401  (registers DeepSea-v0)
 from envs.obs_norm import RunningObsNorm
@@ -173,6 +174,12 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
         if is_montezuma(env_id):
             info["rooms_visited"] = torch.int64
     base = VecGymEnv(vec, info_specs=info)
+    # TorchRL's spec check on a reset and a random step, as GymWrapper made while it was built: it catches specs
+    # that do not match the data, and its random draws keep every seed's run what it was with GymWrapper
+    base.reset()
+    base.rand_step()
+    base.reset()
+    check_env_specs(base)
     transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
     if atari:
         transforms += [

@@ -3,10 +3,10 @@
 import gymnasium as gym
 import pytest
 import torch
-from torchrl.envs import Compose, RewardSum, TransformedEnv
+from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from benchmarks.overhead import gymwrapper_env, same_step_vec
+from benchmarks.overhead import gymwrapper_env, plain_transforms, same_step_vec
 from envs.gym_envs import forget_last_step, make_gym_env
 from envs.vec_gym import VecGymEnv
 
@@ -14,8 +14,8 @@ KEYS = ("observation", "reward", "done", "terminated", "truncated", "episode_rew
 
 
 def vec_gym_env(make_one, n: int, seed: int):
-    env = TransformedEnv(VecGymEnv(same_step_vec(make_one, n)),
-                         Compose(RewardSum(in_keys=["reward"], out_keys=["episode_reward"])))
+    base = VecGymEnv(same_step_vec(make_one, n))
+    env = TransformedEnv(base, Compose(*plain_transforms(base)))
     env.set_seed(seed)
     return env
 
@@ -84,3 +84,16 @@ def test_refuses_next_step_autoreset():
     vec = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1")] * 2)
     with pytest.raises(ValueError, match="SAME_STEP"):
         VecGymEnv(vec)
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "InvertedPendulum-v5"])
+def test_building_an_env_makes_the_random_draws_gymwrapper_made(env_id):
+    """So every seed gives, bit for bit, the run it gave with GymWrapper (the README's seed-by-seed figures)."""
+    from torchrl.envs import GymWrapper
+
+    torch.manual_seed(0)
+    GymWrapper(same_step_vec(lambda: gym.make(env_id), 3), device="cpu")
+    before = torch.rand(4)
+    torch.manual_seed(0)
+    make_gym_env(env_id, num_envs=3, seed=7)
+    assert torch.equal(torch.rand(4), before)
