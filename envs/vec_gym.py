@@ -3,7 +3,7 @@
 TorchRL's ``GymWrapper`` over a ``SyncVectorEnv`` works for any env, and pays for it on every step: every
 ``info`` entry becomes a tensor (MuJoCo's x_position, ALE's frame numbers, ...), a terminal-observation reader
 walks the envs one by one, and a ``VecGymEnvTransform`` memoises the reset observations. On CartPole that is
-~1 ms a step, ten times gymnasium's own step. ``VecGymEnv`` keeps the same keys, specs and data:
+~1 ms a step, 7-8 times gymnasium's own step. ``VecGymEnv`` keeps the same keys, specs and data:
 
     observation     s_{t+1}; for an env that just ended, its last observation (gymnasium's final_obs), so
                     V(s_T) of a truncated episode is the real one
@@ -30,7 +30,7 @@ from torchrl.envs.libs.gym import _gym_to_torchrl_spec_transform
 class VecGymEnv(EnvBase):
     """``num_envs`` gymnasium envs (a SAME_STEP ``SyncVectorEnv``) stepped as one batch.
 
-    ``info_specs``: info entries to read, name → spec of one env's value (e.g. ``{"life_lost": bool}``)."""
+    ``info_specs``: the info entries to read, name → dtype (e.g. ``{"life_lost": torch.bool}``)."""
 
     def __init__(self, vec: gym.vector.VectorEnv, info_specs: dict[str, torch.dtype] | None = None):
         if vec.metadata.get("autoreset_mode") != gym.vector.AutoresetMode.SAME_STEP:
