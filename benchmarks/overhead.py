@@ -26,11 +26,11 @@ import gymnasium as gym
 import numpy as np
 import torch
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, DoubleToFloat, GymWrapper, RewardSum
+from torchrl.envs import Compose, GymWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
-from envs.gym_envs import ClipAction, gym_id, make_gym_env
+from envs.gym_envs import env_transforms, gym_id, make_gym_env
 from recipes import ppo
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
@@ -46,22 +46,11 @@ def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
 
 def gymwrapper_env(make_one, num_envs: int, seed: int):
     """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with make_gym_env's
-    transforms (RewardSum; MuJoCo: DoubleToFloat; Box actions: ClipAction; no observation normalisation)."""
+    transforms (envs.gym_envs.env_transforms, without observation normalisation)."""
     env = GymWrapper(same_step_vec(make_one, num_envs), device="cpu")  # a TransformedEnv (VecGymEnvTransform)
-    env = env.append_transform(Compose(*plain_transforms(env)))
+    env = env.append_transform(Compose(*env_transforms(env, atari=False)))
     env.set_seed(seed)
     return env
-
-
-def plain_transforms(base) -> list:
-    """make_gym_env's transforms for a non-Atari env without observation normalisation."""
-    transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]
-    if base.observation_spec["observation"].dtype == torch.float64:
-        transforms.append(DoubleToFloat())
-    space = base.action_spec.space
-    if hasattr(space, "low"):
-        transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
-    return transforms
 
 
 def heuristic_actions(space, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:

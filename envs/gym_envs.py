@@ -180,6 +180,13 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     base.rand_step()
     base.reset()
     check_env_specs(base)
+    env = TransformedEnv(base, Compose(*env_transforms(base, atari=atari, train=train, obs_norm=obs_norm)))
+    env.set_seed(seed)
+    return env
+
+
+def env_transforms(base, *, atari: bool, train: bool = True, obs_norm: bool = False) -> list:
+    """make_gym_env's transforms on top of a batched gymnasium env ``base`` (see make_gym_env)."""
     transforms = [RewardSum(in_keys=["reward"], out_keys=["episode_reward"])]  # raw return, before any clipping
     if atari:
         transforms += [
@@ -199,9 +206,7 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     space = base.action_spec.space
     if hasattr(space, "low"):  # Box actions: clip what the env receives, keep what the policy sampled
         transforms.append(ClipAction(space.low[0].clone(), space.high[0].clone()))
-    env = TransformedEnv(base, Compose(*transforms))
-    env.set_seed(seed)
-    return env
+    return transforms
 
 
 def find_transform(env, cls):

@@ -48,8 +48,7 @@ class VecGymEnv(EnvBase):
         self.reward_spec = Unbounded(shape=(n, 1), dtype=torch.float32)
         self.done_spec = Composite(**{k: Categorical(2, shape=(n, 1), dtype=torch.bool)
                                       for k in ("done", "terminated", "truncated")}, shape=(n,))
-        self._one_hot = isinstance(vec.single_action_space, gym.spaces.Discrete) and self.action_spec.domain == (
-            "discrete") and self.action_spec.shape[-1] == vec.single_action_space.n
+        self._one_hot = isinstance(vec.single_action_space, gym.spaces.Discrete)  # a OneHot action spec
         self._obs_dtype = obs.dtype
         self._next_obs = None  # what a partial reset after the last step returns (new episodes' first obs)
 

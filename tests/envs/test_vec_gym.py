@@ -6,8 +6,8 @@ import torch
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from benchmarks.overhead import gymwrapper_env, plain_transforms, same_step_vec
-from envs.gym_envs import forget_last_step, make_gym_env
+from benchmarks.overhead import gymwrapper_env, same_step_vec
+from envs.gym_envs import env_transforms, forget_last_step, make_gym_env
 from envs.vec_gym import VecGymEnv
 
 KEYS = ("observation", "reward", "done", "terminated", "truncated", "episode_reward")
@@ -15,7 +15,7 @@ KEYS = ("observation", "reward", "done", "terminated", "truncated", "episode_rew
 
 def vec_gym_env(make_one, n: int, seed: int):
     base = VecGymEnv(same_step_vec(make_one, n))
-    env = TransformedEnv(base, Compose(*plain_transforms(base)))
+    env = TransformedEnv(base, Compose(*env_transforms(base, atari=False)))
     env.set_seed(seed)
     return env
 
