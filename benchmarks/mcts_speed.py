@@ -3,14 +3,18 @@
     .venv/bin/python -m benchmarks.mcts_speed                 # every case below (a few minutes)
     .venv/bin/python -m benchmarks.mcts_speed --games 1 16 64 --cases gomoku-tree
     .venv/bin/python -m benchmarks.mcts_speed --compile       # also the network through torch.compile
+    .venv/bin/python -m benchmarks.mcts_speed --book-code ~/src/alpha_zero   # the book's search in the same run
 
 Cases: Gomoku 13×13 with the book's 10 × 40 network (380 simulations per move, the book's), Go 9×9 with its
 10 × 128 "11b128" network (200 simulations), and each board with the tree alone (a uniform prior and value 0:
 search and game stepping, no network). Each case searches from positions 10 random moves into a game, for B games
 at once (``--games``), 8 leaves per game per round (the book's virtual-loss batch), and reports B × simulations /
 wall time. Networks are untrained (random weights in eval mode): the speed of a forward pass does not depend on
-the weights. The book's numbers were measured on this machine with the book's own code and nets (one thread, one
-game at a time, 8 leaves per batch). Results are appended to benchmarks/out/mcts_speed.jsonl. Never run in CI.
+the weights. With ``--book-code DIR`` (a checkout of the book's AlphaZero repository) the book's own
+``parallel_uct_search`` with its own nets is timed in the same run, case by case, before ours (one thread, one game
+at a time, 8 leaves per batch, fresh roots: ``benchmarks/book_mcts.py``), and the ratios are against it. Without
+it they are against the figures recorded in the issue (``BOOK``, measured on an earlier day). Results are appended
+to benchmarks/out/mcts_speed.jsonl. Never run in CI.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 from benchmarks.common import loadavg, log
 
 OUT = Path("benchmarks/out/mcts_speed.jsonl")
-BOOK = {"gomoku-net": 342.0, "go-net": 225.0, "gomoku-tree": 4200.0, "go-tree": 4200.0}  # sims/s, book's mcts_v2
+BOOK = {"gomoku-net": 342.0, "go-net": 225.0, "gomoku-tree": 4200.0, "go-tree": 4200.0}  # sims/s recorded in the issue
 CASES = {  # game, size, network sizes (None: tree alone), simulations per move
     "gomoku-net": ("gomoku", 13, dict(num_blocks=10, filters=40, fc=80, padding=3), 380),
     "go-net": ("go", 9, dict(num_blocks=10, filters=128, fc=128, padding=1), 200),
@@ -60,7 +64,18 @@ def evaluator(case: str, compile_net: bool):
     return evaluate, time.perf_counter() - t0
 
 
-def measure(case: str, num_games: int, compile_net: bool, seed: int = 0) -> dict:
+def measure_book(case: str, book_code: str, positions: int) -> dict:
+    """The book's mcts_v2 on this case, one game at a time (benchmarks/book_mcts.py)."""
+    from benchmarks import book_mcts
+
+    game, size, net_sizes, sims = CASES[case]
+    r = book_mcts.measure(book_code, game, size, sims, network=net_sizes is not None, positions=positions)
+    return {"case": case, "side": "book", "games": 1, "simulations": sims, "wall_s": round(r["wall_s"], 2),
+            "sims_per_s": round(r["sims_per_s"], 1), "net_positions_per_s": round(r["net_positions_per_s"], 1),
+            "positions": positions, "loadavg": loadavg()}
+
+
+def measure(case: str, num_games: int, compile_net: bool, book_rate: float, seed: int = 0) -> dict:
     from modules import mcts
 
     game, size, _, sims = CASES[case]
@@ -72,8 +87,9 @@ def measure(case: str, num_games: int, compile_net: bool, seed: int = 0) -> dict
     mcts.search(tree, evaluate, sims, leaves_per_round=8, rng=rng)
     wall = time.perf_counter() - t0
     rate = num_games * sims / wall
-    return {"case": case, "games": num_games, "simulations": sims, "compile": compile_net, "wall_s": round(wall, 2),
-            "sims_per_s": round(rate, 1), "book_sims_per_s": BOOK[case], "ratio": round(rate / BOOK[case], 2),
+    return {"case": case, "side": "ours", "games": num_games, "simulations": sims, "compile": compile_net,
+            "wall_s": round(wall, 2), "sims_per_s": round(rate, 1), "book_sims_per_s": book_rate,
+            "ratio": round(rate / book_rate, 2),
             "compile_s": round(compile_s, 1), "loadavg": loadavg()}
 
 
@@ -82,7 +98,14 @@ def main() -> None:
     p.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     p.add_argument("--games", nargs="+", type=int, default=[1, 16, 64, 256], help="games searched at once")
     p.add_argument("--compile", action="store_true", help="also measure the networks under torch.compile")
+    p.add_argument("--book-code", metavar="DIR", default=None,
+                   help="a checkout of the book's AlphaZero repository (the folder holding alpha_zero/): time its "
+                        "mcts_v2 in this run and take the ratios against it (default: the recorded figures)")
+    p.add_argument("--book-positions", type=int, default=3, metavar="K",
+                   help="positions the book's search is timed on, per case (default 3)")
     args = p.parse_args()
+    if args.book_positions < 1:
+        p.error(f"--book-positions must be at least 1, got {args.book_positions}")
     import torch
 
     from recipes.common.config import configure_process
@@ -92,21 +115,33 @@ def main() -> None:
     OUT.parent.mkdir(parents=True, exist_ok=True)
     rows = []
     for case in args.cases:
+        book_rate, book_label = BOOK[case], "recorded"
+        if args.book_code:
+            r = measure_book(case, args.book_code, args.book_positions)
+            rows.append(r)
+            with OUT.open("a") as f:
+                f.write(json.dumps(r) + "\n")
+            book_rate, book_label = r["sims_per_s"], "this run"
+            log(f"{case:12s} book mcts_v2 B=   1: {r['sims_per_s']:9.1f} sims/s ({r['net_positions_per_s']:.1f} "
+                f"net positions/s) in {r['wall_s']} s, load {r['loadavg']}")
         for compile_net in ([False, True] if args.compile and CASES[case][2] else [False]):
             for b in args.games:
                 if CASES[case][2] is not None and b > 64:
                     continue  # a network case at 256 games takes minutes and batches no better than 64
-                r = measure(case, b, compile_net)
+                r = measure(case, b, compile_net, book_rate)
+                r["book_measured"] = book_label
                 rows.append(r)
                 with OUT.open("a") as f:
                     f.write(json.dumps(r) + "\n")
                 log(f"{case:12s} {'compiled ' if compile_net else ''}B={b:4d}: {r['sims_per_s']:9.1f} sims/s "
-                    f"(book {BOOK[case]:.0f}: {r['ratio']:.2f}x) in {r['wall_s']} s, load {r['loadavg']}")
-    print("\n| case | games at once | network | our sims/s | book mcts_v2 sims/s | ratio |")
-    print("|---|---|---|---|---|---|")
+                    f"(book {book_rate:.0f}, {book_label}: {r['ratio']:.2f}x) in {r['wall_s']} s, load {r['loadavg']}")
+    print("\n| case | games at once | network | our sims/s | book mcts_v2 sims/s | book measured | ratio |")
+    print("|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['case']} | {r['games']} | {'compiled' if r['compile'] else 'eager' if 'net' in r['case'] else '-'} "
-              f"| {r['sims_per_s']:,.0f} | {r['book_sims_per_s']:,.0f} | {r['ratio']:.2f}x |")
+        if r["side"] == "ours":
+            net = "compiled" if r["compile"] else "eager" if "net" in r["case"] else "-"
+            print(f"| {r['case']} | {r['games']} | {net} | {r['sims_per_s']:,.0f} | {r['book_sims_per_s']:,.0f} "
+                  f"| {r['book_measured']} | {r['ratio']:.2f}x |")
 
 
 if __name__ == "__main__":

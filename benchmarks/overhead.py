@@ -6,7 +6,9 @@
 * policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling, with
   ``torch.distributions`` argument checks on (before) and off (now, ``configure_process``);
 * PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
-  (before) and ``modules/pg_losses.LeanClipPPOLoss`` (now).
+  (before) and ``modules/pg_losses.LeanClipPPOLoss`` (now);
+* DQN gradient step (discrete envs: loss, backward, Adam) on 64-transition minibatches: TorchRL's ``DQNLoss``
+  (before) and ``modules/dqn_loss.LeanDQNLoss`` (now).
 
     python -m benchmarks.overhead                         # CartPole-v1, 8 envs, 5 interleaved rounds
     python -m benchmarks.overhead --env HalfCheetah-v5 --num-envs 64
@@ -31,13 +33,13 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import env_transforms, gym_id, make_gym_env
-from recipes import ppo
+from recipes import dqn, ppo
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
 
-FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "recipes/common/config.py",
-         "benchmarks/overhead.py")
+FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py",
+         "recipes/common/config.py", "benchmarks/overhead.py")
 
 
 def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
@@ -140,6 +142,28 @@ def ppo_minibatches(cfg: ppo.Config, env, actor) -> list:
     return [flat[torch.randperm(flat.shape[0])[:cfg.minibatch_size or flat.shape[0]]] for _ in range(32)]
 
 
+def dqn_gradient_step(env_id: str, env, impl: str, minibatches: list):
+    cfg = dqn.Config(env=env_id, loss_impl=impl)
+    torch.manual_seed(0)
+    actor = dqn.make_actor(cfg, env, int(env.action_spec.space.n))
+    loss = dqn.make_loss(cfg, actor)
+    loss.make_value_estimator(gamma=cfg.gamma)
+    dqn.HardUpdate(loss, value_network_update_interval=cfg.target_update_every - 1)
+    optim = dqn.make_optimizer(cfg, loss.parameters())
+    params = list(loss.parameters())
+
+    def step(i):
+        gradient_step(optim, loss(minibatches[i % len(minibatches)])["loss"], params, cfg.max_grad_norm)
+    return step
+
+
+def dqn_minibatches(env) -> list:
+    """32 minibatches of 64 transitions collected with random actions (what DQNLoss reads from the replay)."""
+    collector = Collector(env, None, frames_per_batch=2048, total_frames=-1, auto_register_policy_transforms=False)
+    flat = next(iter(collector)).reshape(-1)
+    return [flat[torch.randperm(flat.shape[0])[:64]].clone() for _ in range(32)]
+
+
 # --- the run -----------------------------------------------------------------------------------------------
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -162,6 +186,7 @@ def main(argv=None) -> dict:
     actor, _ = make_networks(cfg, now_env, critic=True)
     minibatches = ppo_minibatches(cfg, make_gym_env(env_id, num_envs=n, seed=1), actor)
     obs = now_env.reset()
+    discrete = not hasattr(now_env.action_spec.space, "low")
     groups = {
         "env step": {
             "gymnasium SyncVectorEnv.step": gymnasium_step(env_id, n, 0),
@@ -179,12 +204,18 @@ def main(argv=None) -> dict:
             "now: LeanClipPPOLoss": ppo_gradient_step(cfg, now_env, "lean", minibatches),
         },
     }
+    if discrete:
+        replay = dqn_minibatches(make_gym_env(env_id, num_envs=n, seed=2))
+        groups["DQN gradient step (64-transition minibatch)"] = {
+            "before: DQNLoss": dqn_gradient_step(env_id, now_env, "torchrl", replay),
+            "now: LeanDQNLoss": dqn_gradient_step(env_id, now_env, "lean", replay),
+        }
     ms = {g: {k: [] for k in cases} for g, cases in groups.items()}
     loads = [loadavg()]
     for r in range(args.rounds):
         for g, cases in groups.items():
             for name, fn in cases.items():
-                ms[g][name].append(ms_per_call(fn, calls // 2 if g.startswith("PPO") else calls))
+                ms[g][name].append(ms_per_call(fn, calls // 2 if "gradient" in g else calls))
         loads.append(loadavg())
         log(f"round {r + 1}/{args.rounds} done, load {loads[-1]}")
     print(f"{env_id}, {n} envs, {args.rounds} interleaved rounds; load {loads[0]} → {loads[-1]}")

@@ -26,7 +26,7 @@ class Config(dqn.Config):
 
 
 def make_loss(cfg: dqn.Config, actor) -> DQNLoss:
-    return DQNLoss(actor, loss_function=dqn.LOSS_FUNCTION[cfg.loss], delay_value=True, double_dqn=True)  # the one change
+    return dqn.make_loss(cfg, actor, double_dqn=True)  # the one change: a' by θ, evaluated by θ⁻
 
 
 def train(cfg: Config, **components) -> dict:

@@ -32,6 +32,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.errors import ConfigError
 from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_gym_env, obs_dim, require_discrete
+from modules.dqn_loss import LeanDQNLoss
 from modules.exploration import decay_epsilon
 from modules.networks import mlp_q_net, nature_cnn
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
@@ -75,6 +76,10 @@ class Config(LearningConfig):
     loss: Literal["l2", "huber"] = "l2"
     """the TD loss on δ = y − Q(s, a; θ): l2 (δ², the book's) or huber (δ² near 0, |δ| beyond 1: one large δ
     cannot throw θ far)"""
+    loss_impl: Literal["lean", "torchrl"] = "lean"
+    """lean: modules/dqn_loss.LeanDQNLoss, TorchRL's DQNLoss computed on tensors without its per-update batch
+    clone and parameter swaps: bit-equal losses, gradients and priorities, a gradient step faster; torchrl: DQNLoss
+    as is"""
     batch_size: int = 64
     """minibatch size sampled from D"""
     buffer_size: int = 100_000
@@ -153,9 +158,11 @@ def make_network(cfg: Config, env, num_actions: int) -> torch.nn.Module:
     return nature_cnn(num_actions) if is_atari(cfg.env) else mlp_q_net(obs_dim(env), num_actions, cfg.hidden)
 
 
-def make_loss(cfg: Config, actor: QValueActor) -> DQNLoss:
+def make_loss(cfg: Config, actor: QValueActor, double_dqn: bool = False) -> DQNLoss:
     """L(y − Q(s, a; θ)) with y = r + γ (1 − terminated) max_a' Q(s', a'; θ⁻); L = δ² or Huber (--loss)."""
-    return DQNLoss(actor, loss_function=LOSS_FUNCTION[cfg.loss], delay_value=cfg.target_network)
+    loss_cls = LeanDQNLoss if cfg.loss_impl == "lean" else DQNLoss
+    return loss_cls(actor, loss_function=LOSS_FUNCTION[cfg.loss], delay_value=cfg.target_network or double_dqn,
+                    double_dqn=double_dqn)
 
 
 def make_env(cfg: Config, *, train: bool = True):

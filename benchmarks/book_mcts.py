@@ -1,0 +1,116 @@
+"""The book's own search (``mcts_v2.parallel_uct_search``) timed on this machine, for ``benchmarks.mcts_speed``.
+
+The book's code is not part of this project. Point ``--book-code`` at a checkout of its repository (the folder
+that holds ``alpha_zero/``); nothing of it is copied here, it is imported from there. It was written for the old
+``gym`` package, ``six`` and ``sgf``: the few names it takes from them at import are given from gymnasium and the
+standard library before the import (the search never calls them).
+
+What is timed, per case, the way the book's actor plays a move: from a position ``--opening`` random legal moves
+into a game (the book's env, seeded), one ``parallel_uct_search`` from a fresh root (no tree reuse, so every
+simulation of the count is run in the timed call), ``num_parallel`` 8, the book's c_puct constants, its network
+class at the book's sizes in eval mode, its ``eval_position`` (softmax and numpy conversion included), one thread.
+Simulations are counted as the book's loop counts them: the visits the root gained. The number of positions the
+network evaluated is reported beside it: it differs where leaves collide in a batch or reach the game's end.
+"""
+
+from __future__ import annotations
+
+import importlib
+import io
+import os
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+
+BOOK_NETS = {  # the book's sizes: training_go.py (10 × 128, FC 128) and training_gomoku.py (10 × 40, FC 80)
+    "go": dict(num_res_block=10, num_filters=128, num_fc_units=128, gomoku=False),
+    "gomoku": dict(num_res_block=10, num_filters=40, num_fc_units=80, gomoku=True),
+}
+
+
+def _shim_old_dependencies() -> None:
+    """The names the book's modules import from gym, six and sgf, from gymnasium and io (import-time only)."""
+    import gymnasium
+
+    if "gym" not in sys.modules:
+        gym = types.ModuleType("gym")
+        gym.Env, gym.spaces = gymnasium.Env, gymnasium.spaces
+        sys.modules["gym"], sys.modules["gym.spaces"] = gym, gymnasium.spaces
+    if "six" not in sys.modules:
+        six = types.ModuleType("six")
+        six.StringIO = io.StringIO
+        sys.modules["six"] = six
+    sys.modules.setdefault("sgf", types.ModuleType("sgf"))  # only SGF export uses it
+
+
+def load(book_code: str | Path, board_size: int) -> types.SimpleNamespace:
+    """The book's mcts_v2, envs and network, imported from ``book_code`` (Go's board size is read at import)."""
+    root = Path(book_code).expanduser().resolve()
+    if not (root / "alpha_zero" / "core" / "mcts_v2.py").is_file():
+        raise SystemExit(f"--book-code: {root} holds no alpha_zero/core/mcts_v2.py (give the folder of a checkout "
+                         "of the book's AlphaZero repository, the one with alpha_zero/ in it)")
+    os.environ["BOARD_SIZE"] = str(board_size)  # go_engine reads N from it at import
+    _shim_old_dependencies()
+    if str(root) not in sys.path:
+        sys.path.insert(0, str(root))
+    mods = {name: importlib.import_module(f"alpha_zero.{name}")
+            for name in ("core.mcts_v2", "core.network", "envs.go", "envs.gomoku")}
+    return types.SimpleNamespace(mcts=mods["core.mcts_v2"], network=mods["core.network"], go=mods["envs.go"],
+                                 gomoku=mods["envs.gomoku"])
+
+
+def measure(book_code: str | Path, game: str, board_size: int, simulations: int, *, network: bool,
+            positions: int = 3, opening: int = 10, seed: int = 0) -> dict:
+    """Simulations/s of the book's search on ``positions`` positions (see the module docstring)."""
+    import torch
+
+    book = load(book_code, board_size)
+    env = book.go.GoEnv(komi=7.5) if game == "go" else book.gomoku.GomokuEnv(board_size=board_size)
+    evaluated = [0]
+    if network:
+        c, h, w = env.observation_space.shape
+        net = book.network.AlphaZeroNet((c, h, w), env.action_dim, **BOOK_NETS[game]).eval()
+
+        @torch.no_grad()
+        def eval_position(state, batched=False):  # as the book's pipeline.create_mcts_player builds it
+            if not batched:
+                state = state[None, ...]
+            x = torch.from_numpy(state).to(dtype=torch.float32)
+            logits, v = net(x)
+            evaluated[0] += x.shape[0]
+            pi = torch.softmax(logits, dim=-1).numpy()
+            v = np.squeeze(v.numpy(), axis=1).tolist()
+            pi = [pi[i] for i in range(x.shape[0])]
+            return (pi, v) if batched else (pi[0], v[0])
+    else:
+        def eval_position(state, batched=False):  # the tree alone: a uniform prior and value 0
+            n = state.shape[0] if batched else 1
+            evaluated[0] += n
+            pi = np.full(env.action_dim, 1.0 / env.action_dim, dtype=np.float32)
+            return ([pi.copy() for _ in range(n)], [0.0] * n) if batched else (pi, 0.0)
+
+    rng = np.random.default_rng(seed)
+    np.random.seed(seed)
+    sims, wall = 0, 0.0
+    for _ in range(positions):
+        env.reset()
+        for _ in range(opening):
+            legal = np.flatnonzero(env.legal_actions)
+            if game == "go":
+                legal = legal[legal != env.pass_move]
+            env.step(int(rng.choice(legal)))
+        t0 = time.perf_counter()
+        m = book.mcts  # a fresh root, expanded as parallel_uct_search does when given none (kept to count it)
+        prior, value = eval_position(env.observation(), False)
+        root = m.Node(to_play=env.to_play, num_actions=env.action_dim, parent=m.DummyNode())
+        m.expand(root, prior)
+        m.backup(root, value)
+        m.parallel_uct_search(env=env, eval_func=eval_position, root_node=root, c_puct_base=19652,
+                              c_puct_init=1.25, num_simulations=simulations, num_parallel=8, deterministic=True)
+        wall += time.perf_counter() - t0
+        sims += int(root.N)  # the book's loop count: visits of the root (its first expansion included)
+    return {"sims_per_s": sims / wall, "net_positions_per_s": evaluated[0] / wall, "wall_s": wall,
+            "simulations": sims, "positions": positions}

@@ -1,0 +1,119 @@
+"""LeanDQNLoss against TorchRL's DQNLoss on the same batches: bit-equal losses, gradients and priorities, for DQN
+and Double DQN, with and without θ⁻, L2 and Huber, prioritized weights; target updates and checkpoints reach it."""
+
+import copy
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torchrl.data import Categorical, OneHot
+from torchrl.modules import MLP, QValueActor
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+
+from modules.dqn_loss import LeanDQNLoss
+
+B, OBS, ACTIONS = 64, 4, 3
+
+
+def actor(one_hot: bool = True) -> QValueActor:
+    torch.manual_seed(0)
+    spec = OneHot(ACTIONS) if one_hot else Categorical(ACTIONS)
+    return QValueActor(MLP(in_features=OBS, out_features=ACTIONS, num_cells=[32, 32]), in_keys=["observation"],
+                       spec=spec)
+
+
+def batch(seed: int, one_hot: bool = True, weights: bool = False, terminated_key: str = "terminated") -> TensorDict:
+    g = torch.Generator().manual_seed(seed)
+    a = torch.randint(ACTIONS, (B,), generator=g)
+    terminated = torch.rand(B, 1, generator=g) < 0.2
+    td = TensorDict({
+        "observation": torch.randn(B, OBS, generator=g),
+        "action": torch.nn.functional.one_hot(a, ACTIONS) if one_hot else a,
+        "next": {"observation": torch.randn(B, OBS, generator=g), "reward": torch.randn(B, 1, generator=g),
+                 "done": terminated | (torch.rand(B, 1, generator=g) < 0.1), terminated_key: terminated},
+    }, batch_size=[B])
+    if weights:
+        td["priority_weight"] = torch.rand(B, generator=g)
+    return td
+
+
+def pair(one_hot: bool = True, **kwargs):
+    """DQNLoss and LeanDQNLoss on two copies of one network, θ⁻ moved away from θ the same way in both."""
+    net = actor(one_hot)
+    ours, theirs = LeanDQNLoss(copy.deepcopy(net), **kwargs), DQNLoss(copy.deepcopy(net), **kwargs)
+    for loss in (ours, theirs):
+        loss.make_value_estimator(gamma=0.97)
+    if kwargs.get("delay_value", True):
+        g = torch.Generator().manual_seed(1)
+        with torch.no_grad():
+            for t in theirs.target_value_network_params.values(True, True):
+                t.add_(0.1 * torch.randn(t.shape, generator=g))
+            ours.target_value_network_params.update_(theirs.target_value_network_params)
+    return ours, theirs
+
+
+def step(loss, td):
+    loss.zero_grad()
+    out = loss(td)["loss"]
+    out.backward()
+    return out.detach(), [p.grad.clone() for p in loss.parameters()], td["td_error"].clone()
+
+
+@pytest.mark.parametrize("double_dqn,delay_value", [(False, True), (True, True), (False, False)])  # Double needs θ⁻
+@pytest.mark.parametrize("loss_function", ["l2", "smooth_l1"])
+def test_lean_dqn_loss_equals_dqnloss_bit_for_bit(double_dqn, delay_value, loss_function):
+    ours, theirs = pair(delay_value=delay_value, double_dqn=double_dqn, loss_function=loss_function)
+    for seed in range(3):
+        (lo, go, po), (lt, gt, pt) = step(ours, batch(seed)), step(theirs, batch(seed))
+        assert torch.equal(lo, lt) and torch.equal(po, pt)
+        assert all(torch.equal(a, b) for a, b in zip(go, gt))
+
+
+@pytest.mark.parametrize("one_hot,weights", [(False, False), (True, True)])
+def test_categorical_actions_and_prioritized_weights_match(one_hot, weights):
+    ours, theirs = pair(one_hot=one_hot, delay_value=True)
+    (lo, go, po), (lt, gt, pt) = (step(ours, batch(5, one_hot, weights)), step(theirs, batch(5, one_hot, weights)))
+    assert torch.equal(lo, lt) and torch.equal(po, pt) and all(torch.equal(a, b) for a, b in zip(go, gt))
+
+
+def test_a_renamed_terminated_key_is_read_as_dqnloss_reads_it():  # Atari sets terminated="life_lost"
+    ours, theirs = pair(delay_value=True)
+    for loss in (ours, theirs):
+        loss.set_keys(terminated="life_lost")
+    td = batch(7, terminated_key="life_lost")
+    assert torch.equal(step(ours, td.clone())[0], step(theirs, td.clone())[0])
+
+
+@pytest.mark.parametrize("updater", [HardUpdate, SoftUpdate])
+def test_target_updates_and_checkpoints_reach_the_lean_target(updater):
+    ours, theirs = pair(delay_value=True)
+    kw = dict(value_network_update_interval=1) if updater is HardUpdate else dict(eps=0.9)
+    up_ours, up_theirs = updater(ours, **kw), updater(theirs, **kw)
+    opt_ours = torch.optim.SGD(ours.parameters(), lr=0.1)
+    opt_theirs = torch.optim.SGD(theirs.parameters(), lr=0.1)
+    for seed in range(4):  # θ moves, θ⁻ follows through the updater: both losses keep agreeing
+        for loss, opt, up in ((ours, opt_ours, up_ours), (theirs, opt_theirs, up_theirs)):
+            step(loss, batch(seed))
+            opt.step()
+            up.step()
+        assert torch.equal(step(ours, batch(10 + seed))[0], step(theirs, batch(10 + seed))[0])
+    assert list(ours.state_dict()) == list(theirs.state_dict())  # the same checkpoint layout as DQNLoss
+    fresh = LeanDQNLoss(actor(), delay_value=True)
+    fresh.make_value_estimator(gamma=0.97)
+    fresh.load_state_dict(theirs.state_dict())  # a checkpoint loads into θ and θ⁻ alike
+    assert torch.equal(step(fresh, batch(20))[0], step(theirs, batch(20))[0])
+
+
+def test_moving_the_loss_relinks_the_target():
+    ours, theirs = pair(delay_value=True)
+    ours, theirs = ours.double(), theirs.double()
+    td = batch(3).apply(lambda t: t.double() if t.is_floating_point() else t)
+    assert torch.equal(step(ours, td.clone())[0], step(theirs, td.clone())[0])
+
+
+def test_other_value_networks_are_refused_with_the_way_out():
+    from tensordict.nn import TensorDictModule
+
+    net = TensorDictModule(torch.nn.Linear(OBS, ACTIONS), in_keys=["observation"], out_keys=["action_value"])
+    with pytest.raises(ValueError, match="use torchrl's DQNLoss"):
+        LeanDQNLoss(net, delay_value=True, action_space="one_hot")
