@@ -8,7 +8,10 @@
 * PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
   (before) and ``modules/pg_losses.LeanClipPPOLoss`` (now);
 * DQN gradient step (discrete envs: loss, backward, Adam) on 64-transition minibatches: TorchRL's ``DQNLoss``
-  (before) and ``modules/dqn_loss.LeanDQNLoss`` (now).
+  (before) and ``modules/dqn_loss.LeanDQNLoss`` (now);
+* evaluation: one ``collector_source.evaluate`` of 10 episodes with the PPO policy, acting deterministically,
+  through TorchRL env steps (before) and through ``envs.gym_envs.tensor_step`` (now); both play the same
+  episodes (evaluation k is seeded by k), so ms per evaluation compare like ms per step.
 
     python -m benchmarks.overhead                         # CartPole-v1, 8 envs, 5 interleaved rounds
     python -m benchmarks.overhead --env HalfCheetah-v5 --num-envs 64
@@ -32,14 +35,14 @@ from torchrl.envs import Compose, GymWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
-from envs.gym_envs import env_transforms, gym_id, make_gym_env
+from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
 from recipes import dqn, ppo
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
 
 FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py",
-         "recipes/common/config.py", "benchmarks/overhead.py")
+         "recipes/common/config.py", "recipes/common/collector_source.py", "benchmarks/overhead.py")
 
 
 def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
@@ -164,6 +167,32 @@ def dqn_minibatches(env) -> list:
     return [flat[torch.randperm(flat.shape[0])[:64]].clone() for _ in range(32)]
 
 
+def evaluation(env, actor, tensors: bool):
+    """One evaluation of env's episodes (seeded by the call's index), through tensor_step or (tensors=False)
+    TorchRL's env steps. On CartPole the PPO policy acts, then its action is replaced by the balancing heuristic's,
+    so that episodes run as long as a trained policy's (an untrained one drops the pole in ~20 steps)."""
+    from recipes.common import collector_source
+
+    space = vector_env(env).single_action_space
+    if isinstance(space, gym.spaces.Discrete) and env.observation_spec["observation"].shape[-1] == 4:
+        policy = actor
+
+        def actor(td):
+            td = policy(td)
+            a = heuristic_actions(space, td["observation"].numpy(), None)
+            return td.set("action", torch.nn.functional.one_hot(torch.as_tensor(a), space.n))
+
+    def call(i):
+        original = collector_source.tensor_step
+        if not tensors:
+            collector_source.tensor_step = lambda env: None
+        try:
+            collector_source.evaluate(actor, env, env.batch_size[0], seed=i)
+        finally:
+            collector_source.tensor_step = original
+    return call
+
+
 # --- the run -----------------------------------------------------------------------------------------------
 def main(argv=None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -204,6 +233,10 @@ def main(argv=None) -> dict:
             "now: LeanClipPPOLoss": ppo_gradient_step(cfg, now_env, "lean", minibatches),
         },
     }
+    evals = {"before: TorchRL env steps": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor,
+                                                     False),
+             "now: tensor_step": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor, True)}
+    groups["evaluation (10 episodes, ms per evaluation)"] = evals
     if discrete:
         replay = dqn_minibatches(make_gym_env(env_id, num_envs=n, seed=2))
         groups["DQN gradient step (64-transition minibatch)"] = {
@@ -215,7 +248,8 @@ def main(argv=None) -> dict:
     for r in range(args.rounds):
         for g, cases in groups.items():
             for name, fn in cases.items():
-                ms[g][name].append(ms_per_call(fn, calls // 2 if "gradient" in g else calls))
+                ms[g][name].append(ms_per_call(fn, max(1, calls // 100) if g.startswith("evaluation")
+                                          else calls // 2 if "gradient" in g else calls))
         loads.append(loadavg())
         log(f"round {r + 1}/{args.rounds} done, load {loads[-1]}")
     print(f"{env_id}, {n} envs, {args.rounds} interleaved rounds; load {loads[0]} → {loads[-1]}")

@@ -209,6 +209,41 @@ def env_transforms(base, *, atari: bool, train: bool = True, obs_norm: bool = Fa
     return transforms
 
 
+def tensor_step(env):
+    """``env``'s step on plain tensors, action → (s', r, done), through its own transforms, for an evaluation
+    that needs no TensorDict; None where ``env`` has a transform or an info entry this does not know.
+
+    s' is what the policy sees next (a done env's: its next episode's first observation, as after TorchRL's
+    partial reset) and r the raw reward (RewardSum's input: the caller sums it). The transforms' own functions
+    are called, in the env's order: DoubleToFloat's cast and a frozen RunningObsNorm's normalisation on the
+    observation, ClipAction's clip on the action (tests/envs/test_vec_gym.py checks the returns against the
+    TensorDict path)."""
+    base = getattr(env, "base_env", None)
+    if not isinstance(base, VecGymEnv) or base._info or not isinstance(env.transform, Compose):
+        return None
+    on_obs, on_action = [], []
+    for t in env.transform.transforms:
+        if isinstance(t, RewardSum):
+            continue
+        if isinstance(t, DoubleToFloat) and list(t.in_keys) == ["observation"]:
+            on_obs.append(t._apply_transform)
+        elif isinstance(t, RunningObsNorm) and t.frozen and t.seen is None and t.key == "observation":
+            on_obs.append(t.normalize)  # frozen: _step's update() changes nothing
+        elif isinstance(t, ClipAction):
+            on_action.insert(0, t._inv_apply_transform)  # inverse transforms run last to first
+        else:
+            return None
+
+    def step(action: torch.Tensor):
+        for f in on_action:
+            action = f(action)
+        obs, reward, done = base.step_tensors(action)
+        for f in on_obs:
+            obs = f(obs)
+        return obs, reward, done
+    return step
+
+
 def find_transform(env, cls):
     """The first transform of type ``cls`` in a ``make_gym_env`` env, or None."""
     return next((t for t in env.transform.modules() if isinstance(t, cls)), None)

@@ -60,10 +60,20 @@ class VecGymEnv(EnvBase):
         for k, dtype in self._info.items():
             out[k] = torch.as_tensor(info[k]).to(dtype)
 
+    def _gym_action(self, action: torch.Tensor) -> np.ndarray:
+        return (action.argmax(-1) if self._one_hot else action).detach().numpy()
+
+    def step_tensors(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """One step without TensorDicts, for code that needs only (s', r, done) (evaluation): the observations
+        (a done env's: its next episode's first), the reward [N, 1] float32 and done [N, 1], as ``_step`` and the
+        partial reset after it give them; info and the ended episodes' last observations are not read."""
+        obs, reward, terminated, truncated, _ = self._env.step(self._gym_action(action))
+        self._next_obs = self._obs(obs)
+        return (self._next_obs, torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1),
+                torch.as_tensor(terminated | truncated).unsqueeze(-1))
+
     def _step(self, tensordict):
-        action = tensordict.get("action")
-        action = action.argmax(-1) if self._one_hot else action
-        obs, reward, terminated, truncated, info = self._env.step(action.detach().numpy())
+        obs, reward, terminated, truncated, info = self._env.step(self._gym_action(tensordict.get("action")))
         done = terminated | truncated
         self._next_obs = self._obs(obs)
         next_obs = self._next_obs

@@ -21,10 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import forget_last_step, get_env_state, set_env_state, vector_env
+from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, vector_env
 
 
 def episode_seed(seed: int, frames: int) -> int:
@@ -118,6 +119,9 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
         env.set_seed(seed)
         forget_last_step(env)
         td = env.reset()
+        step = tensor_step(env) if video is None else None
+        if step is not None:  # the same episodes without TensorDict env steps (most of an evaluation's time)
+            return _evaluate_on_tensors(policy, step, td["observation"], returns, finished)
         while not finished.all():
             if video is not None and not finished[0]:
                 video.append(vector_env(env).envs[0].render())
@@ -130,6 +134,21 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
                         td["next", key].reshape(episodes)[done].float())
             finished |= done
             td = td_next
+    return returns.tolist()
+
+
+def _evaluate_on_tensors(policy, step, obs, returns, finished) -> list[float]:
+    """evaluate()'s loop over ``tensor_step``: G = Σ r summed as RewardSum sums it (float32, from 0 after a done)."""
+    n = len(returns)
+    g = torch.zeros(n, 1)
+    while not finished.all():
+        action = policy(TensorDict._new_unsafe({"observation": obs}, batch_size=torch.Size([n]))).get("action")
+        obs, reward, done = step(action)
+        g = g + reward
+        new = done.reshape(n) & ~finished
+        returns[new] = g.reshape(n)[new]
+        finished |= new
+        g = g.masked_fill(done, 0.0)
     return returns.tolist()
 
 

@@ -1,0 +1,59 @@
+"""Evaluation on plain tensors (envs.gym_envs.tensor_step) gives the returns of the TensorDict env path: the same
+episodes, the same random draws of the policy, the same float32 sums."""
+
+import pytest
+import torch
+
+from envs.gym_envs import find_transform, make_gym_env, tensor_step
+from envs.obs_norm import RunningObsNorm
+from recipes import dqn, ppo
+from recipes.common import collector_source
+from recipes.common.collector_source import evaluate
+from recipes.common.on_policy import make_eval_policy, make_networks
+
+
+def both_paths(policy, env, episodes, seed, monkeypatch):
+    fast = evaluate(policy, env, episodes, seed=seed)
+    with monkeypatch.context() as m:
+        m.setattr(collector_source, "tensor_step", lambda env: None)  # the TensorDict path
+        slow = evaluate(policy, env, episodes, seed=seed)
+    return fast, slow
+
+
+@pytest.mark.parametrize("eval_sample", [False, True])
+def test_ppo_evaluation_on_tensors_equals_the_tensordict_path(eval_sample, monkeypatch):
+    cfg = ppo.Config(eval_sample=eval_sample)
+    env = make_gym_env("CartPole-v1", num_envs=6, seed=1, train=False)
+    assert tensor_step(env) is not None
+    torch.manual_seed(0)
+    actor, _ = make_networks(cfg, env, critic=True)
+    fast, slow = both_paths(make_eval_policy(cfg, actor), env, 6, 11, monkeypatch)
+    assert fast == slow and len(set(fast)) > 1  # sampled actions: the same draws on both paths
+
+
+def test_dqn_epsilon_greedy_evaluation_on_tensors_equals_the_tensordict_path(monkeypatch):
+    cfg = dqn.Config(eval_epsilon=0.3)
+    env = make_gym_env("CartPole-v1", num_envs=5, seed=2, train=False)
+    torch.manual_seed(0)
+    actor = dqn.make_actor(cfg, env, 2)
+    fast, slow = both_paths(dqn.make_eval_policy(cfg, actor, env), env, 5, 3, monkeypatch)
+    assert fast == slow
+
+
+def test_continuous_evaluation_with_frozen_obs_norm_and_clipped_actions(monkeypatch):
+    cfg = ppo.Config(env="InvertedPendulum-v5")
+    env = make_gym_env("InvertedPendulum-v5", num_envs=4, seed=3, train=False, obs_norm=True)
+    norm = find_transform(env, RunningObsNorm)
+    norm.stats.update(torch.randn(64, 4, dtype=torch.float64) * 0.1)  # statistics that change the observations
+    torch.manual_seed(0)
+    actor, _ = make_networks(cfg, env, critic=True)
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.mul_(30.0)  # actions beyond the bounds, so ClipAction matters
+    fast, slow = both_paths(actor, env, 4, 5, monkeypatch)
+    assert fast == slow
+
+
+def test_envs_with_other_transforms_or_info_keep_the_tensordict_path():
+    assert tensor_step(make_gym_env("ALE/Pong-v5", num_envs=1, seed=0, train=False)) is None
+    assert tensor_step(make_gym_env("CartPole-v1", num_envs=2, seed=0, train=True, obs_norm=True)) is None  # live
