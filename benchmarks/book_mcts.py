@@ -9,8 +9,10 @@ What is timed, per case, the way the book's actor plays a move: from a position 
 into a game (the book's env, seeded), one ``parallel_uct_search`` from a fresh root (no tree reuse, so every
 simulation of the count is run in the timed call), ``num_parallel`` 8, the book's c_puct constants, its network
 class at the book's sizes in eval mode, its ``eval_position`` (softmax and numpy conversion included), one thread.
-Simulations are counted as the book's loop counts them: the visits the root gained. The number of positions the
-network evaluated is reported beside it: it differs where leaves collide in a batch or reach the game's end.
+Simulations are counted as the book's loop counts them: the visits the root gained, its first expansion and the
+up to 7 extra leaves of its last batch included (ours counts games × simulations asked for, so this leans towards
+the book by up to ~4%). The number of positions the network evaluated is reported beside it: it differs where
+leaves collide in a batch or reach the game's end.
 """
 
 from __future__ import annotations
@@ -46,20 +48,31 @@ def _shim_old_dependencies() -> None:
     sys.modules.setdefault("sgf", types.ModuleType("sgf"))  # only SGF export uses it
 
 
-def load(book_code: str | Path, board_size: int) -> types.SimpleNamespace:
-    """The book's mcts_v2, envs and network, imported from ``book_code`` (Go's board size is read at import)."""
+def load(book_code: str | Path, game: str, board_size: int) -> types.SimpleNamespace:
+    """The book's mcts_v2, network and ``game``'s env, imported from ``book_code``.
+
+    The book's Go engine reads its board size N from $BOARD_SIZE once, at import, so its modules are imported
+    afresh for every Go board size asked for (checked: an engine of another size would time another game)."""
     root = Path(book_code).expanduser().resolve()
     if not (root / "alpha_zero" / "core" / "mcts_v2.py").is_file():
         raise SystemExit(f"--book-code: {root} holds no alpha_zero/core/mcts_v2.py (give the folder of a checkout "
                          "of the book's AlphaZero repository, the one with alpha_zero/ in it)")
-    os.environ["BOARD_SIZE"] = str(board_size)  # go_engine reads N from it at import
     _shim_old_dependencies()
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
-    mods = {name: importlib.import_module(f"alpha_zero.{name}")
-            for name in ("core.mcts_v2", "core.network", "envs.go", "envs.gomoku")}
-    return types.SimpleNamespace(mcts=mods["core.mcts_v2"], network=mods["core.network"], go=mods["envs.go"],
-                                 gomoku=mods["envs.gomoku"])
+    env_module = "alpha_zero.envs.go" if game == "go" else "alpha_zero.envs.gomoku"
+    if game == "go":
+        os.environ["BOARD_SIZE"] = str(board_size)
+        for name in ("alpha_zero.envs.go", "alpha_zero.envs.go_engine", "alpha_zero.utils.sgf_wrapper"):
+            sys.modules.pop(name, None)  # (Gomoku's env imports the engine too, through sgf_wrapper)
+            package, _, attr = name.rpartition(".")
+            if package in sys.modules and hasattr(sys.modules[package], attr):
+                delattr(sys.modules[package], attr)  # else `from package import attr` finds the old one
+    envs = importlib.import_module(env_module)
+    if game == "go" and envs.go.N != board_size:
+        raise RuntimeError(f"the book's Go engine was imported for N = {envs.go.N}, not {board_size}")
+    return types.SimpleNamespace(mcts=importlib.import_module("alpha_zero.core.mcts_v2"),
+                                 network=importlib.import_module("alpha_zero.core.network"), env=envs)
 
 
 def measure(book_code: str | Path, game: str, board_size: int, simulations: int, *, network: bool,
@@ -67,8 +80,10 @@ def measure(book_code: str | Path, game: str, board_size: int, simulations: int,
     """Simulations/s of the book's search on ``positions`` positions (see the module docstring)."""
     import torch
 
-    book = load(book_code, board_size)
-    env = book.go.GoEnv(komi=7.5) if game == "go" else book.gomoku.GomokuEnv(board_size=board_size)
+    book = load(book_code, game, board_size)
+    env = book.env.GoEnv(komi=7.5) if game == "go" else book.env.GomokuEnv(board_size=board_size)
+    if env.observation_space.shape[-1] != board_size:
+        raise RuntimeError(f"the book's {game} env has a {env.observation_space.shape[-1]}-line board, not {board_size}")
     evaluated = [0]
     if network:
         c, h, w = env.observation_space.shape

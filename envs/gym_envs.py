@@ -216,23 +216,25 @@ def tensor_step(env):
     s' is what the policy sees next (a done env's: its next episode's first observation, as after TorchRL's
     partial reset) and r the raw reward (RewardSum's input: the caller sums it). The transforms' own functions
     are called, in the env's order: DoubleToFloat's cast and a frozen RunningObsNorm's normalisation on the
-    observation, ClipAction's clip on the action (tests/envs/test_vec_gym.py checks the returns against the
-    TensorDict path)."""
+    observation, ClipAction's clip on the action (tests/envs/test_tensor_step_eval.py checks observations,
+    actions and returns against the TensorDict path)."""
     base = getattr(env, "base_env", None)
     if not isinstance(base, VecGymEnv) or base._info or not isinstance(env.transform, Compose):
         return None
-    on_obs, on_action = [], []
-    for t in env.transform.transforms:
-        if isinstance(t, RewardSum):
-            continue
-        if isinstance(t, DoubleToFloat) and list(t.in_keys) == ["observation"]:
+    on_obs, on_action, sums = [], [], 0
+    for t in env.transform.transforms:  # exact types: a subclass may do more
+        if type(t) is RewardSum and list(t.in_keys) == ["reward"] and list(t.out_keys) == ["episode_reward"]:
+            sums += 1
+        elif type(t) is DoubleToFloat and list(t.in_keys) == ["observation"] and not t.in_keys_inv:
             on_obs.append(t._apply_transform)
-        elif isinstance(t, RunningObsNorm) and t.frozen and t.seen is None and t.key == "observation":
+        elif type(t) is RunningObsNorm and t.frozen and t.seen is None and t.key == "observation":
             on_obs.append(t.normalize)  # frozen: _step's update() changes nothing
-        elif isinstance(t, ClipAction):
+        elif type(t) is ClipAction:
             on_action.insert(0, t._inv_apply_transform)  # inverse transforms run last to first
         else:
             return None
+    if sums != 1:
+        return None
 
     def step(action: torch.Tensor):
         for f in on_action:

@@ -32,33 +32,49 @@ class LeanDQNLoss(DQNLoss):
 
     def __init__(self, value_network, **kwargs):
         super().__init__(value_network, **kwargs)
-        inner = getattr(value_network, "module", None)
+        inner = getattr(self.value_network, "module", None)  # (DQNLoss wraps a bare network in a QValueActor)
         parts = list(inner) if isinstance(inner, torch.nn.ModuleList) else []
         if (len(parts) != 2 or not isinstance(parts[0], TensorDictModule) or not isinstance(parts[1], QValueModule)
-                or parts[1].action_mask_key is not None or self.action_space not in ("one_hot", "categorical")):
+                or parts[1].action_mask_key is not None or self.action_space not in ("one_hot", "categorical")
+                or parts[1].action_space != self.action_space):
             raise ValueError("LeanDQNLoss takes a QValueActor over one network (no action mask, one-hot or "
                              "categorical actions); use torchrl's DQNLoss for other value networks")
         object.__setattr__(self, "_q", parts[0].module)  # Q(·; θ): the network itself
         self._q_in_keys = list(parts[0].in_keys)
-        object.__setattr__(self, "_q_target", None)  # linked at the first forward, once a target updater is set
+        object.__setattr__(self, "_q_target", None)  # Q(·; θ⁻): made at the first forward (_link)
 
+    # Where the network's tensors sit in the loss's θ and θ⁻ (QValueActor → its TensorDictModule → the network).
+    PREFIX = "module.0.module."
 
-    def _link_target(self) -> None:
-        """Q(·; θ⁻): a copy of the network whose tensors are the loss's θ⁻ (shared storage, not copied), kept out
-        of the module tree (object.__setattr__) so parameters() and state_dict() stay DQNLoss's own."""
+    def _link(self) -> None:
+        """Points the network's parameters and buffers at θ's (a pickled or deep-copied loss holds them apart, and
+        the buffers are copies sharing storage, which a move of the loss moves apart) and makes Q(·; θ⁻): a copy of the network whose tensors are the loss's θ⁻ (shared storage, not
+        copied), kept out of the module tree (object.__setattr__), so parameters() and state_dict() stay
+        DQNLoss's own and HardUpdate / SoftUpdate / load_state_dict, all in place, reach it."""
+        theta = self.value_network_params.flatten_keys(".")
+        for name, param in list(self._q.named_parameters()):  # the same objects, unless a copy split them
+            if param is not theta[self.PREFIX + name]:
+                owner, _, leaf = name.rpartition(".")
+                self._q.get_submodule(owner)._parameters[leaf] = theta[self.PREFIX + name]
+        for name, buffer in self._q.named_buffers():
+            buffer.data = theta[self.PREFIX + name].data
         target = self._q
         if self.delay_value:
             target = copy.deepcopy(self._q).requires_grad_(False)
             theta_minus = self.target_value_network_params.flatten_keys(".")
-            prefix = "module.0.module."  # where the network sits in the QValueActor
             for name, tensor in list(target.named_parameters()) + list(target.named_buffers()):
-                tensor.data = theta_minus[prefix + name].data
+                tensor.data = theta_minus[self.PREFIX + name].data
         object.__setattr__(self, "_q_target", target)
 
     def _apply(self, *args, **kwargs):  # .to(device) / .double() give θ⁻ new tensors: link again at next forward
         out = super()._apply(*args, **kwargs)
         object.__setattr__(self, "_q_target", None)
         return out
+
+    def __getstate__(self):  # pickling would split the shared storage: the copy is made again after loading
+        state = dict(super().__getstate__())  # (a copy: the default is the live __dict__)
+        state["_q_target"] = None
+        return state
 
     def _q_values(self, net, td: TensorDictBase, next_: bool) -> torch.Tensor:
         return net(*(td.get(("next", k) if next_ else k) for k in self._q_in_keys))
@@ -79,20 +95,23 @@ class LeanDQNLoss(DQNLoss):
         if not isinstance(self.value_estimator, TD0Estimator):
             raise ValueError("LeanDQNLoss computes the TD(0) target; use torchrl's DQNLoss for "
                              f"{type(self.value_estimator).__name__}")
-        keys, est = self.tensor_keys, self.value_estimator
+        if getattr(est := self.value_estimator, "average_rewards", False):
+            raise ValueError("LeanDQNLoss does not standardise rewards (average_rewards); use torchrl's DQNLoss")
+        keys = self.tensor_keys
         if self._q_target is None:
-            self._link_target()
+            self._link()
+        if self._q_target.training != self._q.training:  # train()/eval() reach the network, not the copy
+            self._q_target.train(self._q.training)
         action = tensordict.get(keys.action)
         q = self._q_values(self._q, tensordict, next_=False)  # Q(s, ·; θ), with gradients
         if self.action_space == "categorical":
             pred = torch.gather(q, -1, index=action if action.ndim == q.ndim else action.unsqueeze(-1)).squeeze(-1)
         else:
             pred = (q * action.to(torch.float)).sum(-1)
-        with torch.no_grad():  # y = r + γ (1 − terminated) Q(s', a*; θ⁻)
+        with torch.no_grad():  # y = r + γ (1 − terminated) Q(s', a*; θ⁻); s' through θ first, as DQNLoss does
+            a_star = self._greedy(self._q_values(self._q, tensordict, next_=True)) if self.double_dqn else None
             q_next = self._q_values(self._q_target, tensordict, next_=True)
-            if self.double_dqn:
-                a_star = self._greedy(self._q_values(self._q, tensordict, next_=True))
-            else:
+            if a_star is None:
                 a_star = self._greedy(q_next)
             next_value = self._value_of(q_next, a_star)
             reward = tensordict.get(("next", keys.reward))
@@ -102,6 +121,10 @@ class LeanDQNLoss(DQNLoss):
             steps = tensordict.get(est.tensor_keys.steps_to_next_obs, None)
             if steps is not None:
                 gamma = gamma ** steps.view_as(reward)
+            if not next_value.shape == reward.shape == terminated.shape:  # as td0_return_estimate refuses them
+                raise RuntimeError(f"LeanDQNLoss: Q(s', a*) {tuple(next_value.shape)}, reward "
+                                   f"{tuple(reward.shape)} and terminated {tuple(terminated.shape)} must have "
+                                   "one shape ([B, 1])")
             target = (reward + gamma * (~terminated).int() * next_value).squeeze(-1)
             priority = (pred - target).pow(2).unsqueeze(-1)
         tensordict.set(keys.priority, priority.to(tensordict.device) if tensordict.device is not None

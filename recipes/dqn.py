@@ -207,7 +207,8 @@ def make_eval_policy(cfg: Config, actor, eval_env):
     if not cfg.eval_epsilon:
         return actor
     # EGreedyModule acts only under ExplorationType.RANDOM; evaluate() runs DETERMINISTIC
-    eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon)
+    eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon).to(
+        resolve_device(cfg.device))  # where the actor's output is, as the behaviour policy's ε-greedy
 
     def eval_policy(td):
         with set_exploration_type(ExplorationType.RANDOM):

@@ -119,7 +119,9 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
         env.set_seed(seed)
         forget_last_step(env)
         td = env.reset()
-        step = tensor_step(env) if video is None else None
+        # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps)
+        reads_obs_only = set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
+        step = tensor_step(env) if video is None and reads_obs_only else None
         if step is not None:  # the same episodes without TensorDict env steps (most of an evaluation's time)
             return _evaluate_on_tensors(policy, step, td["observation"], returns, finished)
         while not finished.all():

@@ -21,13 +21,16 @@ def test_mcts_speed_measures_a_tree_case_and_a_network_case(monkeypatch):
 
 def test_book_code_that_is_not_the_books_repository_is_one_clear_error(tmp_path):
     with pytest.raises(SystemExit, match="--book-code: .* holds no alpha_zero/core/mcts_v2.py"):
-        book_mcts.load(tmp_path, 9)
+        book_mcts.load(tmp_path, "go", 9)
 
 
 @pytest.mark.skipif(not (BOOK_CODE and (Path(BOOK_CODE) / "alpha_zero").is_dir()),
                     reason="the book's code is not on this machine: set ART_OF_RL_BOOK_CODE to a checkout of its "
                            "AlphaZero repository to time its mcts_v2 (benchmarks/book_mcts.py)")
-@pytest.mark.parametrize("game,size", [("gomoku", 9), ("go", 9)])
-def test_the_books_search_is_timed_and_counts_its_simulations(game, size):
-    r = book_mcts.measure(BOOK_CODE, game, size, 24, network=False, positions=2)
-    assert r["simulations"] >= 2 * 24 and r["sims_per_s"] > 0 and r["net_positions_per_s"] > 0
+def test_the_books_search_is_timed_on_the_board_asked_for():
+    # Gomoku 13 first, then Go 9 and 7: the book's Go engine fixes its size at import, so each is a fresh one
+    for game, size in (("gomoku", 13), ("go", 9), ("go", 7)):
+        assert book_mcts.load(BOOK_CODE, game, size).env.__name__.endswith(game)
+        r = book_mcts.measure(BOOK_CODE, game, size, 24, network=False, positions=2)
+        assert r["simulations"] >= 2 * 24 and r["sims_per_s"] > 0 and r["net_positions_per_s"] > 0
+    assert book_mcts.load(BOOK_CODE, "go", 9).env.go.N == 9

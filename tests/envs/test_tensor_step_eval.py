@@ -3,6 +3,7 @@ episodes, the same random draws of the policy, the same float32 sums."""
 
 import pytest
 import torch
+from torchrl.envs import StepCounter
 
 from envs.gym_envs import find_transform, make_gym_env, tensor_step
 from envs.obs_norm import RunningObsNorm
@@ -13,10 +14,24 @@ from recipes.common.on_policy import make_eval_policy, make_networks
 
 
 def both_paths(policy, env, episodes, seed, monkeypatch):
-    fast = evaluate(policy, env, episodes, seed=seed)
+    """The returns of both paths, after checking that they saw the same observations and took the same actions."""
+    assert tensor_step(env) is not None  # else both would run the TensorDict path
+    seen = {True: [], False: []}
+
+    def recording(fast):
+        def act(td):
+            out = policy(td)
+            seen[fast].append((td["observation"].clone(), out["action"].clone()))
+            return out
+        return act
+
+    fast = evaluate(recording(True), env, episodes, seed=seed)
     with monkeypatch.context() as m:
         m.setattr(collector_source, "tensor_step", lambda env: None)  # the TensorDict path
-        slow = evaluate(policy, env, episodes, seed=seed)
+        slow = evaluate(recording(False), env, episodes, seed=seed)
+    assert len(seen[True]) == len(seen[False]) > 1
+    for (o1, a1), (o2, a2) in zip(seen[True], seen[False]):
+        assert torch.equal(o1, o2) and torch.equal(a1, a2)
     return fast, slow
 
 
@@ -24,7 +39,6 @@ def both_paths(policy, env, episodes, seed, monkeypatch):
 def test_ppo_evaluation_on_tensors_equals_the_tensordict_path(eval_sample, monkeypatch):
     cfg = ppo.Config(eval_sample=eval_sample)
     env = make_gym_env("CartPole-v1", num_envs=6, seed=1, train=False)
-    assert tensor_step(env) is not None
     torch.manual_seed(0)
     actor, _ = make_networks(cfg, env, critic=True)
     fast, slow = both_paths(make_eval_policy(cfg, actor), env, 6, 11, monkeypatch)
@@ -57,3 +71,6 @@ def test_continuous_evaluation_with_frozen_obs_norm_and_clipped_actions(monkeypa
 def test_envs_with_other_transforms_or_info_keep_the_tensordict_path():
     assert tensor_step(make_gym_env("ALE/Pong-v5", num_envs=1, seed=0, train=False)) is None
     assert tensor_step(make_gym_env("CartPole-v1", num_envs=2, seed=0, train=True, obs_norm=True)) is None  # live
+    env = make_gym_env("CartPole-v1", num_envs=2, seed=0, train=False)
+    env.append_transform(StepCounter())  # one it does not know
+    assert tensor_step(env) is None

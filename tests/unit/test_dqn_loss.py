@@ -59,21 +59,43 @@ def step(loss, td):
     return out.detach(), [p.grad.clone() for p in loss.parameters()], td["td_error"].clone()
 
 
+def assert_same(ours, theirs):
+    (lo, go, po), (lt, gt, pt) = ours, theirs
+    assert torch.equal(lo, lt) and torch.equal(po, pt)
+    assert len(go) == len(gt) and all(torch.equal(a, b) for a, b in zip(go, gt))
+
+
 @pytest.mark.parametrize("double_dqn,delay_value", [(False, True), (True, True), (False, False)])  # Double needs θ⁻
 @pytest.mark.parametrize("loss_function", ["l2", "smooth_l1"])
 def test_lean_dqn_loss_equals_dqnloss_bit_for_bit(double_dqn, delay_value, loss_function):
     ours, theirs = pair(delay_value=delay_value, double_dqn=double_dqn, loss_function=loss_function)
     for seed in range(3):
-        (lo, go, po), (lt, gt, pt) = step(ours, batch(seed)), step(theirs, batch(seed))
-        assert torch.equal(lo, lt) and torch.equal(po, pt)
-        assert all(torch.equal(a, b) for a, b in zip(go, gt))
+        assert_same(step(ours, batch(seed)), step(theirs, batch(seed)))
 
 
 @pytest.mark.parametrize("one_hot,weights", [(False, False), (True, True)])
 def test_categorical_actions_and_prioritized_weights_match(one_hot, weights):
     ours, theirs = pair(one_hot=one_hot, delay_value=True)
-    (lo, go, po), (lt, gt, pt) = (step(ours, batch(5, one_hot, weights)), step(theirs, batch(5, one_hot, weights)))
-    assert torch.equal(lo, lt) and torch.equal(po, pt) and all(torch.equal(a, b) for a, b in zip(go, gt))
+    assert_same(step(ours, batch(5, one_hot, weights)), step(theirs, batch(5, one_hot, weights)))
+
+
+@pytest.mark.parametrize("case", ["steps_to_next_obs", "no terminated key", "sum reduction", "tied Q-values"])
+def test_the_rest_of_dqnlosss_inputs_give_the_same_results(case):
+    kwargs = dict(reduction="sum") if case == "sum reduction" else {}
+    ours, theirs = pair(delay_value=True, double_dqn=case == "tied Q-values", **kwargs)
+    td = batch(9)
+    if case == "steps_to_next_obs":  # n-step transitions: γ^n
+        td["steps_to_next_obs"] = torch.randint(1, 4, (B, 1))
+    if case == "no terminated key":  # DQNLoss falls back to done
+        del td["next", "terminated"]
+    if case == "tied Q-values":  # a network that starts at 0 everywhere (linear_q's): every action ties
+        with torch.no_grad():
+            for loss in (ours, theirs):
+                for p in list(loss.value_network_params.values(True, True))[-2:]:
+                    p.zero_()
+                for t in list(loss.target_value_network_params.values(True, True))[-2:]:
+                    t.zero_()
+    assert_same(step(ours, td.clone()), step(theirs, td.clone()))
 
 
 def test_a_renamed_terminated_key_is_read_as_dqnloss_reads_it():  # Atari sets terminated="life_lost"
@@ -102,13 +124,49 @@ def test_target_updates_and_checkpoints_reach_the_lean_target(updater):
     fresh.make_value_estimator(gamma=0.97)
     fresh.load_state_dict(theirs.state_dict())  # a checkpoint loads into θ and θ⁻ alike
     assert torch.equal(step(fresh, batch(20))[0], step(theirs, batch(20))[0])
+    ours.load_state_dict(theirs.state_dict())  # also into a loss whose θ⁻ copy is already linked
+    assert torch.equal(step(ours, batch(21))[0], step(theirs, batch(21))[0])
+
+
+def test_a_pickled_or_copied_loss_links_its_own_target():
+    import pickle
+
+    ours, theirs = pair(delay_value=True)
+    step(ours, batch(0))  # linked
+    for clone in (pickle.loads(pickle.dumps(ours)), copy.deepcopy(ours)):
+        assert_same(step(clone, batch(1)), step(theirs, batch(1)))
+        with torch.no_grad():  # θ⁻ moved in place (as HardUpdate does) reaches the clone's copy, not ours
+            for t in clone.target_value_network_params.values(True, True):
+                t.mul_(0.5)
+        assert not torch.equal(step(clone, batch(1))[0], step(theirs, batch(1))[0])
+        assert torch.equal(step(ours, batch(1))[0], step(theirs, batch(1))[0])
+
+
+def test_a_network_with_buffers_moved_with_the_loss():
+    class Scaled(torch.nn.Module):  # like linear_q's tile coder: fixed tensors as buffers
+        def __init__(self):
+            super().__init__()
+            self.register_buffer("scale", torch.linspace(0.5, 2.0, OBS))
+            self.net = MLP(in_features=OBS, out_features=ACTIONS, num_cells=[16])
+
+        def forward(self, x):
+            return self.net(x * self.scale)
+
+    torch.manual_seed(0)
+    net = QValueActor(Scaled(), in_keys=["observation"], spec=OneHot(ACTIONS))
+    ours, theirs = LeanDQNLoss(copy.deepcopy(net)).double(), DQNLoss(copy.deepcopy(net)).double()
+    for loss in (ours, theirs):
+        loss.make_value_estimator(gamma=0.97)
+    td = batch(4).apply(lambda t: t.double() if t.is_floating_point() else t)
+    assert_same(step(ours, td.clone()), step(theirs, td.clone()))
 
 
 def test_moving_the_loss_relinks_the_target():
     ours, theirs = pair(delay_value=True)
+    step(ours, batch(2))  # linked before the move
     ours, theirs = ours.double(), theirs.double()
     td = batch(3).apply(lambda t: t.double() if t.is_floating_point() else t)
-    assert torch.equal(step(ours, td.clone())[0], step(theirs, td.clone())[0])
+    assert_same(step(ours, td.clone()), step(theirs, td.clone()))
 
 
 def test_other_value_networks_are_refused_with_the_way_out():
