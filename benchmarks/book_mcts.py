@@ -17,6 +17,7 @@ leaves collide in a batch or reach the game's end.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import io
 import os
@@ -33,19 +34,31 @@ BOOK_NETS = {  # the book's sizes: training_go.py (10 × 128, FC 128) and traini
 }
 
 
-def _shim_old_dependencies() -> None:
-    """The names the book's modules import from gym, six and sgf, from gymnasium and io (import-time only)."""
+@contextlib.contextmanager
+def _old_dependencies(board_size: int):
+    """While the book's modules are imported: the names they take from gym, six and sgf (from gymnasium and io)
+    and $BOARD_SIZE. Both are taken away afterwards: a stand-in ``gym`` left in sys.modules would make other code
+    (TorchRL's gym backend) take it for the real package."""
     import gymnasium
 
-    if "gym" not in sys.modules:
-        gym = types.ModuleType("gym")
-        gym.Env, gym.spaces = gymnasium.Env, gymnasium.spaces
-        sys.modules["gym"], sys.modules["gym.spaces"] = gym, gymnasium.spaces
-    if "six" not in sys.modules:
-        six = types.ModuleType("six")
-        six.StringIO = io.StringIO
-        sys.modules["six"] = six
-    sys.modules.setdefault("sgf", types.ModuleType("sgf"))  # only SGF export uses it
+    gym = types.ModuleType("gym")
+    gym.Env, gym.spaces = gymnasium.Env, gymnasium.spaces
+    six = types.ModuleType("six")
+    six.StringIO = io.StringIO
+    shims = {"gym": gym, "gym.spaces": gymnasium.spaces, "six": six, "sgf": types.ModuleType("sgf")}  # sgf: export
+    added = [name for name in shims if name not in sys.modules]
+    sys.modules.update({name: shims[name] for name in added})
+    board = os.environ.get("BOARD_SIZE")
+    os.environ["BOARD_SIZE"] = str(board_size)  # the book's Go engine reads N from it at import
+    try:
+        yield
+    finally:
+        for name in added:
+            sys.modules.pop(name, None)
+        if board is None:
+            os.environ.pop("BOARD_SIZE", None)
+        else:
+            os.environ["BOARD_SIZE"] = board
 
 
 def load(book_code: str | Path, game: str, board_size: int) -> types.SimpleNamespace:
@@ -57,22 +70,22 @@ def load(book_code: str | Path, game: str, board_size: int) -> types.SimpleNames
     if not (root / "alpha_zero" / "core" / "mcts_v2.py").is_file():
         raise SystemExit(f"--book-code: {root} holds no alpha_zero/core/mcts_v2.py (give the folder of a checkout "
                          "of the book's AlphaZero repository, the one with alpha_zero/ in it)")
-    _shim_old_dependencies()
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
     env_module = "alpha_zero.envs.go" if game == "go" else "alpha_zero.envs.gomoku"
     if game == "go":
-        os.environ["BOARD_SIZE"] = str(board_size)
         for name in ("alpha_zero.envs.go", "alpha_zero.envs.go_engine", "alpha_zero.utils.sgf_wrapper"):
             sys.modules.pop(name, None)  # (Gomoku's env imports the engine too, through sgf_wrapper)
             package, _, attr = name.rpartition(".")
             if package in sys.modules and hasattr(sys.modules[package], attr):
                 delattr(sys.modules[package], attr)  # else `from package import attr` finds the old one
-    envs = importlib.import_module(env_module)
-    if game == "go" and envs.go.N != board_size:
-        raise RuntimeError(f"the book's Go engine was imported for N = {envs.go.N}, not {board_size}")
-    return types.SimpleNamespace(mcts=importlib.import_module("alpha_zero.core.mcts_v2"),
-                                 network=importlib.import_module("alpha_zero.core.network"), env=envs)
+    with _old_dependencies(board_size):
+        book = types.SimpleNamespace(mcts=importlib.import_module("alpha_zero.core.mcts_v2"),
+                                     network=importlib.import_module("alpha_zero.core.network"),
+                                     env=importlib.import_module(env_module))
+    if game == "go" and book.env.go.N != board_size:
+        raise RuntimeError(f"the book's Go engine was imported for N = {book.env.go.N}, not {board_size}")
+    return book
 
 
 def measure(book_code: str | Path, game: str, board_size: int, simulations: int, *, network: bool,
@@ -83,7 +96,8 @@ def measure(book_code: str | Path, game: str, board_size: int, simulations: int,
     book = load(book_code, game, board_size)
     env = book.env.GoEnv(komi=7.5) if game == "go" else book.env.GomokuEnv(board_size=board_size)
     if env.observation_space.shape[-1] != board_size:
-        raise RuntimeError(f"the book's {game} env has a {env.observation_space.shape[-1]}-line board, not {board_size}")
+        raise RuntimeError(f"the book's {game} env has a {env.observation_space.shape[-1]}-line board, "
+                           f"not {board_size}")
     evaluated = [0]
     if network:
         c, h, w = env.observation_space.shape

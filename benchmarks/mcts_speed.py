@@ -114,13 +114,17 @@ def main() -> None:
     torch.set_num_threads(1)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     rows = []
+
+    def record(r: dict) -> None:
+        rows.append(r)
+        with OUT.open("a") as f:
+            f.write(json.dumps(r) + "\n")
+
     for case in args.cases:
         book_rate, book_label = BOOK[case], "recorded"
         if args.book_code:
             r = measure_book(case, args.book_code, args.book_positions)
-            rows.append(r)
-            with OUT.open("a") as f:
-                f.write(json.dumps(r) + "\n")
+            record(r)
             book_rate, book_label = r["sims_per_s"], "this run"
             log(f"{case:12s} book mcts_v2 B=   1: {r['sims_per_s']:9.1f} sims/s ({r['net_positions_per_s']:.1f} "
                 f"net positions/s) in {r['wall_s']} s, load {r['loadavg']}")
@@ -130,9 +134,7 @@ def main() -> None:
                     continue  # a network case at 256 games takes minutes and batches no better than 64
                 r = measure(case, b, compile_net, book_rate)
                 r["book_measured"] = book_label
-                rows.append(r)
-                with OUT.open("a") as f:
-                    f.write(json.dumps(r) + "\n")
+                record(r)
                 log(f"{case:12s} {'compiled ' if compile_net else ''}B={b:4d}: {r['sims_per_s']:9.1f} sims/s "
                     f"(book {book_rate:.0f}, {book_label}: {r['ratio']:.2f}x) in {r['wall_s']} s, load {r['loadavg']}")
     print("\n| case | games at once | network | our sims/s | book mcts_v2 sims/s | book measured | ratio |")

@@ -33,10 +33,12 @@ import torch
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, GymWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import HardUpdate
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
 from recipes import dqn, ppo
+from recipes.common.collector_source import evaluate
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
@@ -151,7 +153,7 @@ def dqn_gradient_step(env_id: str, env, impl: str, minibatches: list):
     actor = dqn.make_actor(cfg, env, int(env.action_spec.space.n))
     loss = dqn.make_loss(cfg, actor)
     loss.make_value_estimator(gamma=cfg.gamma)
-    dqn.HardUpdate(loss, value_network_update_interval=cfg.target_update_every - 1)
+    HardUpdate(loss, value_network_update_interval=cfg.target_update_every - 1)
     optim = dqn.make_optimizer(cfg, loss.parameters())
     params = list(loss.parameters())
 
@@ -171,8 +173,6 @@ def evaluation(env, actor, tensors: bool):
     """One evaluation of env's episodes (seeded by the call's index), through tensor_step or (tensors=False)
     TorchRL's env steps. On CartPole the PPO policy acts, then its action is replaced by the balancing heuristic's,
     so that episodes run as long as a trained policy's (an untrained one drops the pole in ~20 steps)."""
-    from recipes.common import collector_source
-
     space = vector_env(env).single_action_space
     if isinstance(space, gym.spaces.Discrete) and env.observation_spec["observation"].shape[-1] == 4:
         policy = actor
@@ -183,13 +183,7 @@ def evaluation(env, actor, tensors: bool):
             return td.set("action", torch.nn.functional.one_hot(torch.as_tensor(a), space.n))
 
     def call(i):
-        original = collector_source.tensor_step
-        if not tensors:
-            collector_source.tensor_step = lambda env: None
-        try:
-            collector_source.evaluate(actor, env, env.batch_size[0], seed=i)
-        finally:
-            collector_source.tensor_step = original
+        evaluate(actor, env, env.batch_size[0], seed=i, on_tensors=tensors)
     return call
 
 

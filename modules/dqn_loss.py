@@ -48,9 +48,10 @@ class LeanDQNLoss(DQNLoss):
 
     def _link(self) -> None:
         """Points the network's parameters and buffers at θ's (a pickled or deep-copied loss holds them apart, and
-        the buffers are copies sharing storage, which a move of the loss moves apart) and makes Q(·; θ⁻): a copy of the network whose tensors are the loss's θ⁻ (shared storage, not
-        copied), kept out of the module tree (object.__setattr__), so parameters() and state_dict() stay
-        DQNLoss's own and HardUpdate / SoftUpdate / load_state_dict, all in place, reach it."""
+        the buffers are copies sharing storage, which a move of the loss moves apart) and makes Q(·; θ⁻): a copy
+        of the network whose tensors are the loss's θ⁻ (shared storage, not copied), kept out of the module tree
+        (object.__setattr__), so parameters() and state_dict() stay DQNLoss's own and HardUpdate / SoftUpdate /
+        load_state_dict, all in place, reach it."""
         theta = self.value_network_params.flatten_keys(".")
         for name, param in list(self._q.named_parameters()):  # the same objects, unless a copy split them
             if param is not theta[self.PREFIX + name]:

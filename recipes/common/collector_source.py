@@ -100,15 +100,18 @@ EPISODE_STATS = ("rooms_visited",)  # per-episode counters an env may report (Mo
 
 @torch.no_grad()
 def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None,
-             stats: dict | None = None, device: torch.device | None = None) -> list[float]:
+             stats: dict | None = None, device: torch.device | None = None, on_tensors: bool = True) -> list[float]:
     """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
 
     ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
     untouched (an ε > 0 evaluation policy and the env's seeding draw from a forked stream), so how
     often a run evaluates never changes its training. ``video`` collects env 0's frames; ``stats`` gets the
     episodes' final values of the EPISODE_STATS the env reports. ``device``: where the policy's parameters are
-    (its input goes there, the action comes back to the CPU env).
+    (its input goes there, the action comes back to the CPU env). ``on_tensors`` (default): step envs that
+    ``tensor_step`` knows without TensorDicts, the same episodes faster; False: always TorchRL's env steps.
     """
+    # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps)
+    on_tensors = on_tensors and video is None and set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
     if device is not None and device.type != "cpu":
         policy = on_device(policy, device)
     returns = torch.full((episodes,), float("nan"))
@@ -119,9 +122,7 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
         env.set_seed(seed)
         forget_last_step(env)
         td = env.reset()
-        # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps)
-        reads_obs_only = set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
-        step = tensor_step(env) if video is None and reads_obs_only else None
+        step = tensor_step(env) if on_tensors else None
         if step is not None:  # the same episodes without TensorDict env steps (most of an evaluation's time)
             return _evaluate_on_tensors(policy, step, td["observation"], returns, finished)
         while not finished.all():

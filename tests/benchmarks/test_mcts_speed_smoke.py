@@ -1,6 +1,7 @@
 """benchmarks/mcts_speed.py runs (a tiny case) and reports a rate against the book's."""
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -29,8 +30,11 @@ def test_book_code_that_is_not_the_books_repository_is_one_clear_error(tmp_path)
                            "AlphaZero repository to time its mcts_v2 (benchmarks/book_mcts.py)")
 def test_the_books_search_is_timed_on_the_board_asked_for():
     # Gomoku 13 first, then Go 9 and 7: the book's Go engine fixes its size at import, so each is a fresh one
+    stand_ins = {name: sys.modules.get(name) for name in ("gym", "six", "sgf")}
     for game, size in (("gomoku", 13), ("go", 9), ("go", 7)):
         assert book_mcts.load(BOOK_CODE, game, size).env.__name__.endswith(game)
         r = book_mcts.measure(BOOK_CODE, game, size, 24, network=False, positions=2)
         assert r["simulations"] >= 2 * 24 and r["sims_per_s"] > 0 and r["net_positions_per_s"] > 0
     assert book_mcts.load(BOOK_CODE, "go", 9).env.go.N == 9
+    # the stand-ins for the book's old dependencies are gone again (TorchRL would take a "gym" for the real one)
+    assert {name: sys.modules.get(name) for name in stand_ins} == stand_ins

@@ -8,12 +8,11 @@ from torchrl.envs import StepCounter
 from envs.gym_envs import find_transform, make_gym_env, tensor_step
 from envs.obs_norm import RunningObsNorm
 from recipes import dqn, ppo
-from recipes.common import collector_source
 from recipes.common.collector_source import evaluate
 from recipes.common.on_policy import make_eval_policy, make_networks
 
 
-def both_paths(policy, env, episodes, seed, monkeypatch):
+def both_paths(policy, env, episodes, seed):
     """The returns of both paths, after checking that they saw the same observations and took the same actions."""
     assert tensor_step(env) is not None  # else both would run the TensorDict path
     seen = {True: [], False: []}
@@ -26,9 +25,7 @@ def both_paths(policy, env, episodes, seed, monkeypatch):
         return act
 
     fast = evaluate(recording(True), env, episodes, seed=seed)
-    with monkeypatch.context() as m:
-        m.setattr(collector_source, "tensor_step", lambda env: None)  # the TensorDict path
-        slow = evaluate(recording(False), env, episodes, seed=seed)
+    slow = evaluate(recording(False), env, episodes, seed=seed, on_tensors=False)  # the TensorDict path
     assert len(seen[True]) == len(seen[False]) > 1
     for (o1, a1), (o2, a2) in zip(seen[True], seen[False]):
         assert torch.equal(o1, o2) and torch.equal(a1, a2)
@@ -36,25 +33,25 @@ def both_paths(policy, env, episodes, seed, monkeypatch):
 
 
 @pytest.mark.parametrize("eval_sample", [False, True])
-def test_ppo_evaluation_on_tensors_equals_the_tensordict_path(eval_sample, monkeypatch):
+def test_ppo_evaluation_on_tensors_equals_the_tensordict_path(eval_sample):
     cfg = ppo.Config(eval_sample=eval_sample)
     env = make_gym_env("CartPole-v1", num_envs=6, seed=1, train=False)
     torch.manual_seed(0)
     actor, _ = make_networks(cfg, env, critic=True)
-    fast, slow = both_paths(make_eval_policy(cfg, actor), env, 6, 11, monkeypatch)
+    fast, slow = both_paths(make_eval_policy(cfg, actor), env, 6, 11)
     assert fast == slow and len(set(fast)) > 1  # sampled actions: the same draws on both paths
 
 
-def test_dqn_epsilon_greedy_evaluation_on_tensors_equals_the_tensordict_path(monkeypatch):
+def test_dqn_epsilon_greedy_evaluation_on_tensors_equals_the_tensordict_path():
     cfg = dqn.Config(eval_epsilon=0.3)
     env = make_gym_env("CartPole-v1", num_envs=5, seed=2, train=False)
     torch.manual_seed(0)
     actor = dqn.make_actor(cfg, env, 2)
-    fast, slow = both_paths(dqn.make_eval_policy(cfg, actor, env), env, 5, 3, monkeypatch)
+    fast, slow = both_paths(dqn.make_eval_policy(cfg, actor, env), env, 5, 3)
     assert fast == slow
 
 
-def test_continuous_evaluation_with_frozen_obs_norm_and_clipped_actions(monkeypatch):
+def test_continuous_evaluation_with_frozen_obs_norm_and_clipped_actions():
     cfg = ppo.Config(env="InvertedPendulum-v5")
     env = make_gym_env("InvertedPendulum-v5", num_envs=4, seed=3, train=False, obs_norm=True)
     norm = find_transform(env, RunningObsNorm)
@@ -64,7 +61,7 @@ def test_continuous_evaluation_with_frozen_obs_norm_and_clipped_actions(monkeypa
     with torch.no_grad():
         for p in actor.parameters():
             p.mul_(30.0)  # actions beyond the bounds, so ClipAction matters
-    fast, slow = both_paths(actor, env, 4, 5, monkeypatch)
+    fast, slow = both_paths(actor, env, 4, 5)
     assert fast == slow
 
 
