@@ -209,6 +209,37 @@ def env_transforms(base, *, atari: bool, train: bool = True, obs_norm: bool = Fa
     return transforms
 
 
+def _tensor_transforms(env, *, train: bool):
+    """(base VecGymEnv, obs transforms in order, action functions last to first) of a ``make_gym_env`` env whose
+    transforms the tensor steps below know, or None: exactly one RewardSum, DoubleToFloat on the observation,
+    RunningObsNorm (frozen and gathering nothing unless ``train``), ClipAction; exact types, as a subclass may do
+    more, and no info entries."""
+    base = getattr(env, "base_env", None)
+    if not isinstance(base, VecGymEnv) or base._info or not isinstance(env.transform, Compose):
+        return None
+    on_obs, on_action, sums = [], [], 0
+    for t in env.transform.transforms:
+        if type(t) is RewardSum and list(t.in_keys) == ["reward"] and list(t.out_keys) == ["episode_reward"]:
+            sums += 1
+        elif type(t) is DoubleToFloat and list(t.in_keys) == ["observation"] and not t.in_keys_inv:
+            on_obs.append(t)
+        elif type(t) is RunningObsNorm and t.key == "observation" and (train or (t.frozen and t.seen is None)):
+            on_obs.append(t)
+        elif type(t) is ClipAction:
+            on_action.insert(0, t._inv_apply_transform)  # inverse transforms run last to first
+        else:
+            return None
+    return (base, on_obs, on_action) if sums == 1 else None
+
+
+def _obs_step(t, obs: torch.Tensor, reset: torch.Tensor | None = None) -> torch.Tensor:
+    """Transform ``t``'s ``_step`` on an observation (``reset`` [N] given: its ``_reset`` for those envs)."""
+    if type(t) is DoubleToFloat:
+        return t._apply_transform(obs)
+    t.update(obs if reset is None else obs[reset])  # RunningObsNorm counts each observation once
+    return t.normalize(obs)
+
+
 def tensor_step(env):
     """``env``'s step on plain tensors, action → (s', r, done), through its own transforms, for an evaluation
     that needs no TensorDict; None where ``env`` has a transform or an info entry this does not know.
@@ -218,32 +249,53 @@ def tensor_step(env):
     are called, in the env's order: DoubleToFloat's cast and a frozen RunningObsNorm's normalisation on the
     observation, ClipAction's clip on the action (tests/envs/test_tensor_step_eval.py checks observations,
     actions and returns against the TensorDict path)."""
-    base = getattr(env, "base_env", None)
-    if not isinstance(base, VecGymEnv) or base._info or not isinstance(env.transform, Compose):
+    pieces = _tensor_transforms(env, train=False)
+    if pieces is None:
         return None
-    on_obs, on_action, sums = [], [], 0
-    for t in env.transform.transforms:  # exact types: a subclass may do more
-        if type(t) is RewardSum and list(t.in_keys) == ["reward"] and list(t.out_keys) == ["episode_reward"]:
-            sums += 1
-        elif type(t) is DoubleToFloat and list(t.in_keys) == ["observation"] and not t.in_keys_inv:
-            on_obs.append(t._apply_transform)
-        elif type(t) is RunningObsNorm and t.frozen and t.seen is None and t.key == "observation":
-            on_obs.append(t.normalize)  # frozen: _step's update() changes nothing
-        elif type(t) is ClipAction:
-            on_action.insert(0, t._inv_apply_transform)  # inverse transforms run last to first
-        else:
-            return None
-    if sums != 1:
-        return None
+    base, on_obs, on_action = pieces
 
     def step(action: torch.Tensor):
         for f in on_action:
             action = f(action)
         obs, reward, done = base.step_tensors(action)
-        for f in on_obs:
-            obs = f(obs)
+        for t in on_obs:  # frozen: update() changes nothing
+            obs = t.normalize(obs) if type(t) is RunningObsNorm else t._apply_transform(obs)
         return obs, reward, done
     return step
+
+
+def tensor_transition(env):
+    """``env.step_and_maybe_reset`` on plain tensors for a collector, through the env's own transforms (training
+    observation statistics included); None where ``env`` has a transform or an info entry this does not know.
+
+        s_next, r, terminated, truncated, s_carried = transition(action)
+
+    s_next is ``("next", "observation")`` (a done env's: its last one), s_carried what the policy sees next (a done
+    env's: its next episode's first observation), r the raw reward. As TorchRL does: every transform's step on
+    s_next in order (RunningObsNorm updates its statistics with all N), then, if an env is done, every
+    transform's reset on the reset observations (RunningObsNorm updates with the reset envs' only), and the done
+    envs take the reset's. ClipAction clips the action the env receives. tests/envs/test_lean_collector.py checks
+    the batches against TorchRL's Collector."""
+    pieces = _tensor_transforms(env, train=True)
+    if pieces is None:
+        return None
+    base, on_obs, on_action = pieces
+
+    def transition(action: torch.Tensor):
+        for f in on_action:
+            action = f(action)
+        s_next, reward, terminated, truncated, _ = base.step_transition(action)
+        for t in on_obs:
+            s_next = _obs_step(t, s_next)
+        done = (terminated | truncated).reshape(-1)
+        if not done.any():
+            return s_next, reward, terminated, truncated, s_next
+        s_reset = base.obs_after_reset(done)
+        for t in on_obs:
+            s_reset = _obs_step(t, s_reset, reset=done)
+        mask = done.reshape(-1, *(1,) * (s_next.ndim - 1))
+        return s_next, reward, terminated, truncated, torch.where(mask, s_reset, s_next)
+    return transition
 
 
 def find_transform(env, cls):

@@ -72,8 +72,11 @@ class VecGymEnv(EnvBase):
         return (self._next_obs, torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1),
                 torch.as_tensor(terminated | truncated).unsqueeze(-1))
 
-    def _step(self, tensordict):
-        obs, reward, terminated, truncated, info = self._env.step(self._gym_action(tensordict.get("action")))
+    def step_transition(self, action: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """One step on tensors: (s_{t+1}, r [N, 1] float32, terminated [N, 1], truncated [N, 1], info), s_{t+1} of
+        a done env being its episode's last observation, as ``_step`` gives them (``obs_after_reset`` gives what
+        the partial reset after it gives)."""
+        obs, reward, terminated, truncated, info = self._env.step(self._gym_action(action))
         done = terminated | truncated
         self._next_obs = self._obs(obs)
         next_obs = self._next_obs
@@ -81,11 +84,22 @@ class VecGymEnv(EnvBase):
             next_obs = next_obs.clone()
             idx = done.nonzero()[0]
             next_obs[idx] = self._obs(np.stack(info["final_obs"][idx]))
-        out = {"observation": next_obs,
-               "reward": torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1),
-               "done": torch.as_tensor(done).unsqueeze(-1),
-               "terminated": torch.as_tensor(terminated).unsqueeze(-1),
-               "truncated": torch.as_tensor(truncated).unsqueeze(-1)}
+        return (next_obs, torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1),
+                torch.as_tensor(terminated).unsqueeze(-1), torch.as_tensor(truncated).unsqueeze(-1), info)
+
+    def obs_after_reset(self, reset: torch.Tensor) -> torch.Tensor:
+        """The observations ``_reset`` gives after the last step when the envs flagged in ``reset`` [N] are reset:
+        gymnasium reset the done envs inside the step; when every env is reset it resets them all again."""
+        if self._next_obs is not None and not reset.all():
+            return self._next_obs
+        obs, _ = self._env.reset()
+        self._next_obs = None
+        return self._obs(obs)
+
+    def _step(self, tensordict):
+        next_obs, reward, terminated, truncated, info = self.step_transition(tensordict.get("action"))
+        out = {"observation": next_obs, "reward": reward, "done": terminated | truncated,
+               "terminated": terminated, "truncated": truncated}
         self._read_info(out, info)
         return TensorDict._new_unsafe(out, batch_size=self.batch_size)
 
@@ -94,7 +108,7 @@ class VecGymEnv(EnvBase):
         if reset is not None and self._next_obs is not None and not reset.all():
             # the done envs were reset by gymnasium inside the last step; every env's current observation is
             # the last step's (the reset ones: their first)
-            obs, info = self._next_obs, None
+            obs, info = self.obs_after_reset(reset.reshape(-1)), None
         else:
             obs, info = self._env.reset()
             obs = self._obs(obs)

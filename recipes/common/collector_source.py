@@ -25,7 +25,7 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, vector_env
+from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, tensor_transition, vector_env
 
 
 def episode_seed(seed: int, frames: int) -> int:
@@ -34,16 +34,23 @@ def episode_seed(seed: int, frames: int) -> int:
 
 
 class CollectorSource:
-    """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env."""
+    """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env.
+
+    ``on_tensors`` (default): where ``tensor_transition`` knows the env (not Atari) and the policy acts on the
+    CPU from the observation alone, the Collector's per-step loop runs on plain tensors (``_rollout_on_tensors``):
+    the same batches, carrier, trajectory ids and state_dict, a third of the cost per step. False: always the
+    Collector's own loop."""
 
     def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=(),
-                 device: torch.device | None = None):
+                 device: torch.device | None = None, on_tensors: bool = True):
         self.env, self.seed, self.on_restart = env, seed, list(on_restart)
         # a policy on a GPU acts there; the env steps on the CPU, and batches come back on the CPU
         devices = {} if device is None or device.type == "cpu" else dict(policy_device=device, env_device="cpu",
                                                                           storing_device="cpu")
         self.collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                                    auto_register_policy_transforms=False, **devices)
+        reads_obs_only = set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
+        self._transition = tensor_transition(env) if on_tensors and not devices and reads_obs_only else None
         self._iter = None
         self._frames = 0
         self.restart(0)
@@ -57,10 +64,49 @@ class CollectorSource:
             hook()
 
     def next(self):
-        if self._iter is None:
-            self._iter = iter(self.collector)
-        data = next(self._iter)
+        if self._transition is not None:
+            data = self._rollout_on_tensors()
+        else:
+            if self._iter is None:
+                self._iter = iter(self.collector)
+            data = next(self._iter)
         self._frames += data.numel()
+        return data
+
+    @torch.no_grad()
+    def _rollout_on_tensors(self):
+        """The Collector's rollout with the env stepped by ``tensor_transition``: T times a ~ π(·|s_t) on the
+        carried step, then the env's step and partial reset; done envs start new trajectory ids from the
+        Collector's pool, and the carrier it checkpoints is left as its own loop leaves it
+        (tests/envs/test_lean_collector.py compares the batches)."""
+        c = self.collector
+        carrier = c._carrier
+        s, g, ids = carrier["observation"], carrier["episode_reward"], carrier["collector", "traj_ids"]
+        batch = ids.shape
+        no = torch.zeros(*batch, 1, dtype=torch.bool)  # carried steps are never done: done envs were reset
+        steps = []
+        with set_exploration_type(c.exploration_type):
+            for _ in range(c.frames_per_batch):
+                td = c._wrapped_policy(TensorDict._new_unsafe(
+                    {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g,
+                     "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch))
+                s_next, r, terminated, truncated, s = self._transition(td.get("action"))
+                done = terminated | truncated
+                g_next = g + r  # G as RewardSum sums it
+                td.set("next", TensorDict._new_unsafe(
+                    {"observation": s_next, "reward": r, "done": done, "terminated": terminated,
+                     "truncated": truncated, "episode_reward": g_next}, batch_size=batch))
+                steps.append(td)
+                g = torch.where(done, 0.0, g_next)
+                if done.any():
+                    ended = done.reshape(batch)
+                    ids = ids.masked_scatter(ended, c._traj_pool.get_traj_and_increment(int(ended.sum())))
+        c._carrier = TensorDict._new_unsafe(
+            {"observation": s, "done": no, "terminated": no.clone(), "truncated": no.clone(), "episode_reward": g,
+             "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch)
+        data = torch.stack(steps, dim=len(batch)).refine_names(..., "time")  # [N, T], dims named as the Collector's
+        c._iter += 1
+        c._frames += data.numel()
         return data
 
     @staticmethod
