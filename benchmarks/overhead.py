@@ -1,8 +1,9 @@
 """Issue 14's overhead cuts, piece by piece, before and now, in one run:
 
 * env step: gymnasium's own ``SyncVectorEnv.step``; TorchRL's ``GymWrapper`` (+ RewardSum), the env path before;
-  ``envs/vec_gym.VecGymEnv`` (+ RewardSum), what ``make_gym_env`` builds now; and the Collector with the PPO
-  policy on top of each;
+  ``envs/vec_gym.VecGymEnv`` (+ RewardSum), what ``make_gym_env`` builds now; the Collector with the PPO
+  policy on top of each; and the recipes' ``CollectorSource``, which runs the Collector's loop on tensors
+  (``envs.gym_envs.tensor_transition``);
 * policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling, with
   ``torch.distributions`` argument checks on (before) and off (now, ``configure_process``);
 * PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
@@ -38,7 +39,7 @@ from torchrl.objectives import HardUpdate
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
 from recipes import dqn, ppo
-from recipes.common.collector_source import evaluate
+from recipes.common.collector_source import CollectorSource, evaluate
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
@@ -108,6 +109,18 @@ def collector_step(env, actor):
     def step(i):
         if i % 64 == 0:
             next(it)
+    return step
+
+
+def source_step(env, actor):
+    """The same through the recipes' CollectorSource, whose loop runs on tensors (``_rollout_on_tensors``)."""
+    source = CollectorSource(env, actor, frames_per_batch=env.batch_size[0] * 64, seed=0)
+    assert source._transition is not None, "the env is not one tensor_transition knows"
+    source.next()
+
+    def step(i):
+        if i % 64 == 0:
+            source.next()
     return step
 
 
@@ -216,7 +229,9 @@ def main(argv=None) -> dict:
             "before: GymWrapper + transforms": torchrl_step(before_env, env_id, 0),
             "now: VecGymEnv + transforms (make_gym_env)": torchrl_step(now_env, env_id, 0),
             "before: Collector + PPO policy over GymWrapper": collector_step(before_env, actor),
-            "now: Collector + PPO policy over VecGymEnv": collector_step(now_env, actor),
+            "(the Collector's own loop + PPO policy over VecGymEnv)": collector_step(now_env, actor),
+            "now: CollectorSource's loop on tensors + PPO policy (VecGymEnv)": source_step(
+                make_gym_env(env_id, num_envs=n, seed=0), actor),
         },
         "policy call (sampling)": {
             "before: argument checks on": policy_call(actor, obs, True),

@@ -84,19 +84,21 @@ class CollectorSource:
         s, g, ids = carrier["observation"], carrier["episode_reward"], carrier["collector", "traj_ids"]
         batch = ids.shape
         no = torch.zeros(*batch, 1, dtype=torch.bool)  # carried steps are never done: done envs were reset
-        steps = []
+        root, nxt, traj = {}, {}, []  # key → the T steps' tensors, stacked once at the end
         with set_exploration_type(c.exploration_type):
             for _ in range(c.frames_per_batch):
                 td = c._wrapped_policy(TensorDict._new_unsafe(
-                    {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g,
-                     "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch))
+                    {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g},
+                    batch_size=batch))
                 s_next, r, terminated, truncated, s = self._transition(td.get("action"))
                 done = terminated | truncated
                 g_next = g + r  # G as RewardSum sums it
-                td.set("next", TensorDict._new_unsafe(
-                    {"observation": s_next, "reward": r, "done": done, "terminated": terminated,
-                     "truncated": truncated, "episode_reward": g_next}, batch_size=batch))
-                steps.append(td)
+                for key, value in td.items():
+                    root.setdefault(key, []).append(value)
+                for key, value in (("observation", s_next), ("reward", r), ("done", done),
+                                   ("terminated", terminated), ("truncated", truncated), ("episode_reward", g_next)):
+                    nxt.setdefault(key, []).append(value)
+                traj.append(ids)
                 g = torch.where(done, 0.0, g_next)
                 if done.any():
                     ended = done.reshape(batch)
@@ -104,7 +106,11 @@ class CollectorSource:
         c._carrier = TensorDict._new_unsafe(
             {"observation": s, "done": no, "terminated": no.clone(), "truncated": no.clone(), "episode_reward": g,
              "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch)
-        data = torch.stack(steps, dim=len(batch)).refine_names(..., "time")  # [N, T], dims named as the Collector's
+        t = len(batch)  # [N, T]: time after the envs' dims, named as the Collector names it
+        data = TensorDict({**{k: torch.stack(v, t) for k, v in root.items()},
+                           "collector": {"traj_ids": torch.stack(traj, t)},
+                           "next": {k: torch.stack(v, t) for k, v in nxt.items()}},
+                          batch_size=(*batch, len(traj))).refine_names(..., "time")
         c._iter += 1
         c._frames += data.numel()
         return data
