@@ -7,7 +7,8 @@
 Sides, each run once per seed, one after the other (interleaved, in an order that rotates with the seed, so a
 change in the machine's load hits every side alike):
 
-* ours: ``recipes.dqn.train(dqn.Config(...))``: a TorchRL ``Collector`` over a ``VecGymEnv``'d gymnasium
+* ours: ``recipes.dqn.train(dqn.Config(...))``: a TorchRL ``Collector`` (its loop on tensors,
+  ``CollectorSource``) over a ``VecGymEnv``'d gymnasium
   ``SyncVectorEnv``, ``QValueActor`` + ``EGreedyModule``, ``TensorDictReplayBuffer``, ``DQNLoss``,
   ``HardUpdate``, and the shared Trainer (evaluation, checkpoint at 50k frames and at the end, learning-curve
   plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer / buffer methods (timers
@@ -399,12 +400,12 @@ def time_alternating(fns: dict[str, Callable], calls: int, repeats: int) -> dict
 def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     """Our components, made as dqn.train makes them; seconds per call."""
     from tensordict.nn import TensorDictSequential
-    from torchrl.collectors import Collector
     from torchrl.envs.utils import ExplorationType, set_exploration_type
     from torchrl.modules import EGreedyModule, QValueActor
     from torchrl.objectives import HardUpdate
 
     from envs.gym_envs import make_gym_env
+    from recipes.common.collector_source import CollectorSource
 
     torch.manual_seed(0)
     env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=0)
@@ -435,11 +436,9 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     obs_td = env.reset()
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         res["policy_forward"] = time_per_call(lambda: policy(obs_td.clone(False)), n(300), repeats)
-    collector = Collector(env, policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
-                          auto_register_policy_transforms=False)
-    it = iter(collector)
-    batch = recipe_keys(next(it), "observation")
-    res["collect_per_frame"] = time_per_call(lambda: next(it), n(6), repeats) / cfg.frames_per_batch
+    collector = CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=0)  # as dqn.train's
+    batch = recipe_keys(collector.next(), "observation")
+    res["collect_per_frame"] = time_per_call(collector.next, n(6), repeats) / cfg.frames_per_batch
     flat = batch.reshape(-1)
     while len(buffer) < max(cfg.learning_starts, 2 * cfg.batch_size):
         buffer.extend(flat)
@@ -498,16 +497,14 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     res["epsilon_closed_form_batch"] = time_per_call(
         lambda: explore.eps.fill_(max(cfg.epsilon_end, float(explore.eps) - 1e-4)), n(100), repeats)
     big = make_gym_env(cfg.env, num_envs=4 * cfg.num_envs, seed=0)
-    big_collector = Collector(big, TensorDictSequential(
+    big_collector = CollectorSource(big, TensorDictSequential(
         QValueActor(q_net, in_keys=["observation"], spec=big.action_spec),
-        EGreedyModule(big.action_spec, eps_init=0.5, eps_end=0.5)), frames_per_batch=cfg.frames_per_batch,
-        total_frames=-1, auto_register_policy_transforms=False)
-    big_it = iter(big_collector)
-    next(big_it)
-    res["collect_per_frame_4x_envs"] = time_per_call(lambda: next(big_it), n(6), repeats) / cfg.frames_per_batch
-    big_collector.shutdown()
+        EGreedyModule(big.action_spec, eps_init=0.5, eps_end=0.5)), frames_per_batch=cfg.frames_per_batch, seed=0)
+    big_collector.next()
+    res["collect_per_frame_4x_envs"] = time_per_call(big_collector.next, n(6), repeats) / cfg.frames_per_batch
+    big_collector.close()
     big.close()
-    collector.shutdown()
+    collector.close()
     env.close()
     return res
 

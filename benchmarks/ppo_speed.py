@@ -9,7 +9,8 @@ PPO loop with the same hyperparameters.
 Sides, each run once per seed, one after the other (interleaved, the order rotating with the seed, so a change in
 the machine's load hits both alike):
 
-* ours: ``recipes.ppo.train(ppo.Config(...))``: a TorchRL ``Collector`` over a ``VecGymEnv``'d gymnasium
+* ours: ``recipes.ppo.train(ppo.Config(...))``: a TorchRL ``Collector`` (its loop on tensors,
+  ``CollectorSource``) over a ``VecGymEnv``'d gymnasium
   ``SyncVectorEnv`` (envs/gym_envs.py: ``RewardSum``; MuJoCo: ``DoubleToFloat``, ``RunningObsNorm`` (clip ±10),
   ``ClipAction`` on the way into the env), ``ProbabilisticActor`` / ``ValueOperator`` MLPs
   (modules/policies.py), TorchRL's ``GAE`` and ``ClipPPOLoss``, and the shared on-policy loop and Trainer

@@ -87,9 +87,12 @@ class CollectorSource:
         root, nxt, traj = {}, {}, []  # key → the T steps' tensors, stacked once at the end
         with set_exploration_type(c.exploration_type):
             for _ in range(c.frames_per_batch):
-                td = c._wrapped_policy(TensorDict._new_unsafe(
+                td = TensorDict._new_unsafe(
                     {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g},
-                    batch_size=batch))
+                    batch_size=batch)
+                out = c._wrapped_policy(td)
+                if out is not td:  # (TensorDict modules write into their input; the Collector merges the rest)
+                    td.update(out)
                 s_next, r, terminated, truncated, s = self._transition(td.get("action"))
                 done = terminated | truncated
                 g_next = g + r  # G as RewardSum sums it
