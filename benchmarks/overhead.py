@@ -11,8 +11,9 @@
 * DQN gradient step (discrete envs: loss, backward, Adam) on 64-transition minibatches: TorchRL's ``DQNLoss``
   (before) and ``modules/dqn_loss.LeanDQNLoss`` (now);
 * evaluation: one ``collector_source.evaluate`` of 10 episodes with the PPO policy, acting deterministically,
-  through TorchRL env steps (before) and through ``envs.gym_envs.tensor_step`` (now); both play the same
-  episodes (evaluation k is seeded by k), so ms per evaluation compare like ms per step.
+  through TorchRL env steps and the TensorDict policy call (before), and through ``envs.gym_envs.tensor_step``
+  with the policy acting on tensors (``modules/tensor_act.deterministic_act``, now); both play the same episodes
+  (evaluation k is seeded by k), so ms per evaluation compare like ms per step.
 
     python -m benchmarks.overhead                         # CartPole-v1, 8 envs, 5 interleaved rounds
     python -m benchmarks.overhead --env HalfCheetah-v5 --num-envs 64
@@ -31,20 +32,24 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs import Compose, GymWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import OneHotCategorical, ProbabilisticActor
 from torchrl.objectives import HardUpdate
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
+from modules.tensor_act import deterministic_act
 from recipes import dqn, ppo
 from recipes.common.collector_source import CollectorSource, evaluate
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
 
-FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py",
+FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py", "modules/tensor_act.py",
          "recipes/common/config.py", "recipes/common/collector_source.py", "benchmarks/overhead.py")
 
 
@@ -182,18 +187,29 @@ def dqn_minibatches(env) -> list:
     return [flat[torch.randperm(flat.shape[0])[:64]].clone() for _ in range(32)]
 
 
+class Balancing(nn.Module):
+    """The PPO recipe's π network with the balancing heuristic's push added to its logits: the network's cost
+    stays in, and episodes run as long as a trained policy's (an untrained one drops the pole in ~20 steps)."""
+
+    def __init__(self, net: nn.Module):
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        push = (obs[:, 2] + 0.5 * obs[:, 3] > 0).long()
+        return self.net(obs) + 1e3 * nn.functional.one_hot(push, 2)
+
+
 def evaluation(env, actor, tensors: bool):
-    """One evaluation of env's episodes (seeded by the call's index), through tensor_step or (tensors=False)
-    TorchRL's env steps. On CartPole the PPO policy acts, then its action is replaced by the balancing heuristic's,
-    so that episodes run as long as a trained policy's (an untrained one drops the pole in ~20 steps)."""
+    """One evaluation of env's episodes (seeded by the call's index): through tensor_step with the policy on
+    tensors (deterministic_act), or (tensors=False) TorchRL's env steps and the TensorDict policy call. On CartPole
+    the policy is the recipe's, shaped as the recipe builds it, its network wrapped in ``Balancing``."""
     space = vector_env(env).single_action_space
     if isinstance(space, gym.spaces.Discrete) and env.observation_spec["observation"].shape[-1] == 4:
-        policy = actor
-
-        def actor(td):
-            td = policy(td)
-            a = heuristic_actions(space, td["observation"].numpy(), None)
-            return td.set("action", torch.nn.functional.one_hot(torch.as_tensor(a), space.n))
+        net = TensorDictModule(Balancing(actor.module[0].module), in_keys=["observation"], out_keys=["logits"])
+        actor = ProbabilisticActor(net, in_keys=["logits"], distribution_class=OneHotCategorical,
+                                   spec=env.action_spec, return_log_prob=True)
+    assert not tensors or deterministic_act(actor) is not None, "the policy would not act on tensors"
 
     def call(i):
         evaluate(actor, env, env.batch_size[0], seed=i, on_tensors=tensors)
@@ -244,7 +260,7 @@ def main(argv=None) -> dict:
     }
     evals = {"before: TorchRL env steps": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor,
                                                      False),
-             "now: tensor_step": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor, True)}
+             "now: tensor_step + deterministic_act": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor, True)}
     groups["evaluation (10 episodes, ms per evaluation)"] = evals
     if discrete:
         replay = dqn_minibatches(make_gym_env(env_id, num_envs=n, seed=2))

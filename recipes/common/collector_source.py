@@ -26,6 +26,7 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, tensor_transition, vector_env
+from modules.tensor_act import deterministic_act
 
 
 def episode_seed(seed: int, frames: int) -> int:
@@ -196,11 +197,14 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
 
 
 def _evaluate_on_tensors(policy, step, obs, returns, finished) -> list[float]:
-    """evaluate()'s loop over ``tensor_step``: G = Σ r summed as RewardSum sums it (float32, from 0 after a done)."""
+    """evaluate()'s loop over ``tensor_step``: G = Σ r summed as RewardSum sums it (float32, from 0 after a done).
+    A policy ``deterministic_act`` knows acts on tensors too; any other gets a TensorDict."""
     n = len(returns)
     g = torch.zeros(n, 1)
+    act = deterministic_act(policy)
     while not finished.all():
-        action = policy(TensorDict._new_unsafe({"observation": obs}, batch_size=torch.Size([n]))).get("action")
+        action = act(obs) if act is not None else policy(
+            TensorDict._new_unsafe({"observation": obs}, batch_size=torch.Size([n]))).get("action")
         obs, reward, done = step(action)
         g = g + reward
         new = done.reshape(n) & ~finished

@@ -16,4 +16,6 @@ def test_overhead_benchmark_runs_every_case(tmp_path, capsys):
     assert "now: VecGymEnv + transforms (make_gym_env) / before: GymWrapper + transforms" in printed
     assert "now: LeanClipPPOLoss / before: ClipPPOLoss" in printed
     assert "now: LeanDQNLoss / before: DQNLoss" in printed
-    assert "now: tensor_step / before: TorchRL env steps" in printed
+    assert "now: tensor_step + deterministic_act / before: TorchRL env steps" in printed
+    assert ("now: CollectorSource's loop on tensors + PPO policy (VecGymEnv) / before: Collector + PPO policy over "
+            "GymWrapper") in printed

@@ -1,0 +1,64 @@
+"""A deterministic policy's action on plain tensors, for evaluation (recipes/common/collector_source.evaluate).
+
+    act = deterministic_act(actor)      # None: not a policy this knows; use actor(td)
+    action = act(observation)           # what actor(td)["action"] is under ExplorationType.DETERMINISTIC
+
+Calling a policy through TensorDict modules costs about twice the network itself on a CartPole batch (their
+wrappers' bookkeeping per call), and most of an evaluation is policy calls. Acting deterministically draws no
+random numbers, so the action is a function of the network's output: the same network and the same TorchRL
+function that picks the action, without the TensorDicts. It knows the recipes' two shapes of policy, by exact
+type, and nothing else:
+
+    ProbabilisticActor [TensorDictModule(net: observation → distribution parameters), SafeProbabilisticModule]
+        a = the distribution's ``deterministic_sample`` (the most likely action; a Gaussian's mean)
+    QValueActor [TensorDictModule(Q-net: observation → Q(s, ·)), QValueModule without an action mask]
+        a = QValueModule's own argmax
+
+tests/unit/test_tensor_act.py checks the actions against the TensorDict call.
+"""
+
+from __future__ import annotations
+
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.modules import ProbabilisticActor, QValueActor, QValueModule, SafeProbabilisticModule
+
+
+def _plain(*modules) -> bool:
+    """No hooks that could change inputs or outputs (e.g. SafeProbabilisticModule's projection onto the spec)."""
+    return all(not (m._forward_hooks or m._forward_pre_hooks) for m in modules)
+
+
+def _net(module, out: int):
+    """The network of a TensorDictModule reading only the observation into ``out`` keys, or None."""
+    if type(module) is TensorDictModule and list(module.in_keys) == ["observation"] and len(module.out_keys) == out:
+        return module.module
+    return None
+
+
+def deterministic_act(policy):
+    """observation → ``policy``'s deterministic action, or None where ``policy`` is not one of the shapes above."""
+    modules = getattr(policy, "module", None)
+    if not isinstance(modules, nn.ModuleList) or len(modules) != 2 or not _plain(policy, *modules):
+        return None
+    first, second = modules
+    if type(policy) is ProbabilisticActor and type(second) is SafeProbabilisticModule:
+        net = _net(first, len(second.in_keys))
+        if net is None or second.num_samples is not None or list(first.out_keys) != list(second.in_keys):
+            return None
+        names = [k[-1] if isinstance(k, tuple) else k for k in second.dist_keys]
+        make = second.distribution_class
+        kwargs = dict(second.distribution_kwargs)
+
+        def act(obs):
+            params = net(obs)
+            params = params if isinstance(params, tuple) else (params,)
+            return make(**dict(zip(names, params)), **kwargs).deterministic_sample
+        return act
+    if type(policy) is QValueActor and type(second) is QValueModule and second.action_mask_key is None:
+        net = _net(first, 1)
+        if net is None or list(first.out_keys) != [second.action_value_key]:
+            return None
+        pick = second.action_func_mapping[second.action_space]
+        return lambda obs: pick(net(obs))
+    return None
