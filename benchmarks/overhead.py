@@ -258,9 +258,9 @@ def main(argv=None) -> dict:
             "now: LeanClipPPOLoss": ppo_gradient_step(cfg, now_env, "lean", minibatches),
         },
     }
-    evals = {"before: TorchRL env steps": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor,
-                                                     False),
-             "now: tensor_step + deterministic_act": evaluation(make_gym_env(env_id, num_envs=10, seed=3, train=False), actor, True)}
+    eval_env = lambda: make_gym_env(env_id, num_envs=10, seed=3, train=False)  # noqa: E731
+    evals = {"before: TorchRL env steps": evaluation(eval_env(), actor, False),
+             "now: tensor_step + deterministic_act": evaluation(eval_env(), actor, True)}
     groups["evaluation (10 episodes, ms per evaluation)"] = evals
     if discrete:
         replay = dqn_minibatches(make_gym_env(env_id, num_envs=n, seed=2))
@@ -286,6 +286,10 @@ def main(argv=None) -> dict:
         befores, nows = [k for k in cases if k.startswith("before")], [k for k in cases if k.startswith("now")]
         for b, now in zip(befores, nows):  # (the cases are listed in before/now pairs)
             print(f"{now} / {b}: {median(cases[now]) / median(cases[b]):.2f}×")
+        names = list(cases)
+        for prev, now in zip(names, names[1:]):  # a "(...)" row just before a "now" row: that step alone
+            if prev.startswith("(") and now.startswith("now"):
+                print(f"{now} / {prev}: {median(cases[now]) / median(cases[prev]):.2f}×")
     out = dict(env=env_id, num_envs=n, calls=calls, rounds=args.rounds, ms=ms, load=loads, source=source_state(FILES))
     write_results(Path(args.out), out)
     return out

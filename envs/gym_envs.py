@@ -234,10 +234,7 @@ def _tensor_transforms(env, *, train: bool):
 
 def _obs_step(t, obs: torch.Tensor, reset: torch.Tensor | None = None) -> torch.Tensor:
     """Transform ``t``'s ``_step`` on an observation (``reset`` [N] given: its ``_reset`` for those envs)."""
-    if type(t) is DoubleToFloat:
-        return t._apply_transform(obs)
-    t.update(obs if reset is None else obs[reset])  # RunningObsNorm counts each observation once
-    return t.normalize(obs)
+    return t._apply_transform(obs) if type(t) is DoubleToFloat else t.observe(obs, reset)
 
 
 def tensor_step(env):
@@ -258,8 +255,8 @@ def tensor_step(env):
         for f in on_action:
             action = f(action)
         obs, reward, done = base.step_tensors(action)
-        for t in on_obs:  # frozen: update() changes nothing
-            obs = t.normalize(obs) if type(t) is RunningObsNorm else t._apply_transform(obs)
+        for t in on_obs:  # frozen and gathering nothing: observing changes no statistics
+            obs = _obs_step(t, obs)
         return obs, reward, done
     return step
 

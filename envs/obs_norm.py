@@ -39,18 +39,18 @@ class RunningObsNorm(Transform):
         mean, var = self.stats.mean.to(x.dtype), self.stats.var.to(x.dtype)
         return ((x - mean) / torch.sqrt(var + 1e-8)).clamp(-self.clip, self.clip)
 
+    def observe(self, obs: torch.Tensor, reset: torch.Tensor | None = None) -> torch.Tensor:
+        """An env step's new observations [N, D] (``reset`` [N] given: a partial reset's, of which only the reset
+        envs' are counted) into the statistics, then all of them normalised."""
+        self.update(obs if reset is None else obs[reset.reshape(obs.shape[:-1])])
+        return self.normalize(obs)
+
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
-        obs = next_tensordict.get(self.key)
-        self.update(obs)
-        next_tensordict.set(self.key, self.normalize(obs))
-        return next_tensordict
+        return next_tensordict.set(self.key, self.observe(next_tensordict.get(self.key)))
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
-        obs = tensordict_reset.get(self.key)
         mask = tensordict.get("_reset", None) if tensordict is not None else None
-        self.update(obs if mask is None else obs[mask.reshape(obs.shape[:-1])])  # only the envs that reset
-        tensordict_reset.set(self.key, self.normalize(obs))
-        return tensordict_reset
+        return tensordict_reset.set(self.key, self.observe(tensordict_reset.get(self.key), mask))
 
     def _call(self, tensordict: TensorDictBase) -> TensorDictBase:  # outside an env (e.g. a stored batch)
         return tensordict.set(self.key, self.normalize(tensordict.get(self.key)))

@@ -30,8 +30,9 @@ def _plain(*modules) -> bool:
 
 
 def _net(module, out: int):
-    """The network of a TensorDictModule reading only the observation into ``out`` keys, or None."""
-    if type(module) is TensorDictModule and list(module.in_keys) == ["observation"] and len(module.out_keys) == out:
+    """The network of a TensorDictModule that calls it on the observation alone into ``out`` keys, or None."""
+    plain_call = module.method is None and not module.method_kwargs and module._kwargs is None
+    if list(module.in_keys) == ["observation"] and len(module.out_keys) == out and plain_call:
         return module.module
     return None
 
@@ -42,10 +43,13 @@ def deterministic_act(policy):
     if not isinstance(modules, nn.ModuleList) or len(modules) != 2 or not _plain(policy, *modules):
         return None
     first, second = modules
+    if type(first) is not TensorDictModule:
+        return None
     if type(policy) is ProbabilisticActor and type(second) is SafeProbabilisticModule:
         net = _net(first, len(second.in_keys))
-        if net is None or second.num_samples is not None or list(first.out_keys) != list(second.in_keys):
-            return None
+        if (net is None or second.num_samples is not None or list(first.out_keys) != list(second.in_keys)
+                or policy.return_composite or not hasattr(second.distribution_class, "deterministic_sample")):
+            return None  # (without deterministic_sample TorchRL falls back to the mean or mode)
         names = [k[-1] if isinstance(k, tuple) else k for k in second.dist_keys]
         make = second.distribution_class
         kwargs = dict(second.distribution_kwargs)
@@ -55,7 +59,8 @@ def deterministic_act(policy):
             params = params if isinstance(params, tuple) else (params,)
             return make(**dict(zip(names, params)), **kwargs).deterministic_sample
         return act
-    if type(policy) is QValueActor and type(second) is QValueModule and second.action_mask_key is None:
+    if (type(policy) is QValueActor and type(second) is QValueModule and second.action_mask_key is None
+            and second.strict_shape is True):  # (other settings may reshape the action)
         net = _net(first, 1)
         if net is None or list(first.out_keys) != [second.action_value_key]:
             return None

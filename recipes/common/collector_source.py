@@ -29,6 +29,12 @@ from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor
 from modules.tensor_act import deterministic_act
 
 
+def reads_only_observation(policy, *, unknown: bool) -> bool:
+    """Whether ``policy``'s ``in_keys`` are the observation alone (``unknown``: the answer without in_keys)."""
+    keys = getattr(policy, "in_keys", None)
+    return unknown if keys is None else set(keys) <= {"observation"}
+
+
 def episode_seed(seed: int, frames: int) -> int:
     """Seed of the training envs' episodes when they (re)start at ``frames``."""
     return seed * 1_000_003 + frames
@@ -38,9 +44,9 @@ class CollectorSource:
     """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env.
 
     ``on_tensors`` (default): where ``tensor_transition`` knows the env (not Atari) and the policy acts on the
-    CPU from the observation alone, the Collector's per-step loop runs on plain tensors (``_rollout_on_tensors``):
-    the same batches, carrier, trajectory ids and state_dict, a third of the cost per step. False: always the
-    Collector's own loop."""
+    CPU from the observation alone (its ``in_keys`` say so), the Collector's per-step loop runs on plain tensors
+    (``_rollout_on_tensors``): the same batches, carrier, trajectory ids and state_dict, at about half the cost
+    per step on CartPole (benchmarks/overhead.py). False: always the Collector's own loop."""
 
     def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=(),
                  device: torch.device | None = None, on_tensors: bool = True):
@@ -50,8 +56,8 @@ class CollectorSource:
                                                                           storing_device="cpu")
         self.collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                                    auto_register_policy_transforms=False, **devices)
-        reads_obs_only = set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
-        self._transition = tensor_transition(env) if on_tensors and not devices and reads_obs_only else None
+        fits = on_tensors and not devices and reads_only_observation(policy, unknown=False)
+        self._transition = tensor_transition(env) if fits else None
         self._iter = None
         self._frames = 0
         self.restart(0)
@@ -78,8 +84,8 @@ class CollectorSource:
     def _rollout_on_tensors(self):
         """The Collector's rollout with the env stepped by ``tensor_transition``: T times a ~ π(·|s_t) on the
         carried step, then the env's step and partial reset; done envs start new trajectory ids from the
-        Collector's pool, and the carrier it checkpoints is left as its own loop leaves it
-        (tests/envs/test_lean_collector.py compares the batches)."""
+        Collector's pool. The batch keeps the keys the Collector's buffers keep, and the carrier it checkpoints
+        holds what its own loop's holds (tests/envs/test_lean_collector.py compares both)."""
         c = self.collector
         carrier = c._carrier
         s, g, ids = carrier["observation"], carrier["episode_reward"], carrier["collector", "traj_ids"]
@@ -93,7 +99,7 @@ class CollectorSource:
                     batch_size=batch)
                 out = c._wrapped_policy(td)
                 if out is not td:  # (TensorDict modules write into their input; the Collector merges the rest)
-                    td.update(out)
+                    td.update(out, keys_to_update=c._policy_output_keys)
                 s_next, r, terminated, truncated, s = self._transition(td.get("action"))
                 done = terminated | truncated
                 g_next = g + r  # G as RewardSum sums it
@@ -107,17 +113,21 @@ class CollectorSource:
                 if done.any():
                     ended = done.reshape(batch)
                     ids = ids.masked_scatter(ended, c._traj_pool.get_traj_and_increment(int(ended.sum())))
+        # the carried step, as step_mdp leaves it: the last step's policy outputs beside s, G and the ids
         c._carrier = TensorDict._new_unsafe(
-            {"observation": s, "done": no, "terminated": no.clone(), "truncated": no.clone(), "episode_reward": g,
+            {**{k: v[-1] for k, v in root.items()}, "observation": s, "done": no, "terminated": no.clone(),
+             "truncated": no.clone(), "episode_reward": g,
              "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch)
+        buffers = getattr(c, "_final_rollout", None)  # what the Collector's preallocated buffers hold: it drops
+        kept = buffers.keys() if buffers is not None else root.keys()  # the rest
         t = len(batch)  # [N, T]: time after the envs' dims, named as the Collector names it
-        data = TensorDict({**{k: torch.stack(v, t) for k, v in root.items()},
+        data = TensorDict({**{k: torch.stack(v, t) for k, v in root.items() if k in kept},
                            "collector": {"traj_ids": torch.stack(traj, t)},
                            "next": {k: torch.stack(v, t) for k, v in nxt.items()}},
                           batch_size=(*batch, len(traj))).refine_names(..., "time")
         c._iter += 1
         c._frames += data.numel()
-        return data
+        return c._postproc(data)  # (as the Collector's iterator: private keys dropped)
 
     @staticmethod
     def frames(data) -> int:
@@ -166,8 +176,9 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
     (its input goes there, the action comes back to the CPU env). ``on_tensors`` (default): step envs that
     ``tensor_step`` knows without TensorDicts, the same episodes faster; False: always TorchRL's env steps.
     """
-    # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps)
-    on_tensors = on_tensors and video is None and set(getattr(policy, "in_keys", ["observation"])) <= {"observation"}
+    # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps;
+    # evaluation policies that are functions wrap an actor, tests/envs/test_tensor_step_eval.py)
+    on_tensors = on_tensors and video is None and reads_only_observation(policy, unknown=True)
     if device is not None and device.type != "cpu":
         policy = on_device(policy, device)
     returns = torch.full((episodes,), float("nan"))

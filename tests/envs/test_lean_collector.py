@@ -4,14 +4,14 @@ the same observation statistics, the same random draws of the policy, and checkp
 
 import pytest
 import torch
-from tensordict.nn import TensorDictSequential
+from tensordict.nn import TensorDictModule, TensorDictSequential
 from torchrl.envs import StepCounter
 from torchrl.modules import EGreedyModule
 
 from envs.gym_envs import find_transform, make_gym_env, tensor_transition
 from envs.obs_norm import RunningObsNorm
 from recipes import dqn, ppo
-from recipes.common.collector_source import CollectorSource
+from recipes.common.collector_source import CollectorSource, reads_only_observation
 from recipes.common.on_policy import make_networks
 
 
@@ -75,9 +75,7 @@ def test_batches_carrier_and_state_equal_the_collectors_own_loop(make, num_envs,
         assert_same(a, b)
     assert torch.equal(rng_fast, rng_slow)  # the policy drew the same random numbers
     assert src_fast.episode_returns(fast[-1]) == src_slow.episode_returns(slow[-1])
-    carrier_fast, carrier_slow = src_fast.collector._carrier, src_slow.collector._carrier
-    for key in ("observation", "episode_reward", "done", ("collector", "traj_ids")):
-        assert torch.equal(carrier_fast[key], carrier_slow[key]), key
+    assert_same(src_fast.collector._carrier, src_slow.collector._carrier)  # what a checkpoint holds
     state_fast, state_slow = src_fast.state_dict(), src_slow.state_dict()
     assert state_fast["frames"] == state_slow["frames"]
     assert state_fast["collector"]["frames"] == state_slow["collector"]["frames"]
@@ -115,9 +113,14 @@ def test_envs_and_policies_it_does_not_know_keep_the_collectors_loop():
     env.append_transform(StepCounter())
     assert tensor_transition(env) is None
     env, actor = ppo_cartpole(2)
-    assert tensor_transition(env) is not None
-    policy = torch.nn.Sequential()  # stands for a policy that reads more than the observation
-    policy.in_keys = ["observation", "step_count"]
     assert CollectorSource(env, actor, frames_per_batch=4, seed=0)._transition is not None
-    with pytest.raises(Exception):  # (the Collector cannot run this stand-in; only the choice matters here)
-        CollectorSource(env, policy, frames_per_batch=4, seed=0)
+    # a policy that reads the running return too (in_keys say so), and one that does not say what it reads
+    reads_more = TensorDictSequential(actor, TensorDictModule(lambda a, g: a, in_keys=["action", "episode_reward"],
+                                                              out_keys=["action"]))
+    assert set(reads_more.in_keys) == {"observation", "episode_reward"}
+    assert CollectorSource(env, reads_more, frames_per_batch=4, seed=0)._transition is None
+
+    def unknown(td):
+        return actor(td)
+    assert CollectorSource(env, unknown, frames_per_batch=4, seed=0)._transition is None
+    assert reads_only_observation(unknown, unknown=True)  # (evaluation's default for wrapped actors)

@@ -75,3 +75,7 @@ def test_other_policies_are_called_with_tensordicts():
     assert deterministic_act(hooked) is None
     other_key = QValueActor(nn.Linear(4, 2), in_keys=["pixels"], spec=env.action_spec)
     assert deterministic_act(other_key) is None
+    no_deterministic_sample = ProbabilisticActor(  # TorchRL falls back to the mode for torch's Categorical
+        TensorDictModule(nn.Linear(4, 2), in_keys=["observation"], out_keys=["logits"]), in_keys=["logits"],
+        distribution_class=torch.distributions.Categorical, spec=env.action_spec)
+    assert deterministic_act(no_deterministic_sample) is None
