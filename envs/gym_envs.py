@@ -237,33 +237,10 @@ def _obs_step(t, obs: torch.Tensor, reset: torch.Tensor | None = None) -> torch.
     return t._apply_transform(obs) if type(t) is DoubleToFloat else t.observe(obs, reset)
 
 
-def tensor_step(env):
-    """``env``'s step on plain tensors, action → (s', r, done), through its own transforms, for an evaluation
-    that needs no TensorDict; None where ``env`` has a transform or an info entry this does not know.
-
-    s' is what the policy sees next (a done env's: its next episode's first observation, as after TorchRL's
-    partial reset) and r the raw reward (RewardSum's input: the caller sums it). The transforms' own functions
-    are called, in the env's order: DoubleToFloat's cast and a frozen RunningObsNorm's normalisation on the
-    observation, ClipAction's clip on the action (tests/envs/test_tensor_step_eval.py checks observations,
-    actions and returns against the TensorDict path)."""
-    pieces = _tensor_transforms(env, train=False)
-    if pieces is None:
-        return None
-    base, on_obs, on_action = pieces
-
-    def step(action: torch.Tensor):
-        for f in on_action:
-            action = f(action)
-        obs, reward, done = base.step_tensors(action)
-        for t in on_obs:  # frozen and gathering nothing: observing changes no statistics
-            obs = _obs_step(t, obs)
-        return obs, reward, done
-    return step
-
-
-def tensor_transition(env):
+def tensor_transition(env, *, train: bool = True):
     """``env.step_and_maybe_reset`` on plain tensors for a collector, through the env's own transforms (training
-    observation statistics included); None where ``env`` has a transform or an info entry this does not know.
+    observation statistics included; ``train=False``: only a frozen RunningObsNorm that gathers nothing); None
+    where ``env`` has a transform or an info entry this does not know.
 
         s_next, r, terminated, truncated, s_carried = transition(action)
 
@@ -273,7 +250,7 @@ def tensor_transition(env):
     transform's reset on the reset observations (RunningObsNorm updates with the reset envs' only), and the done
     envs take the reset's. ClipAction clips the action the env receives. tests/envs/test_lean_collector.py checks
     the batches against TorchRL's Collector."""
-    pieces = _tensor_transforms(env, train=True)
+    pieces = _tensor_transforms(env, train=train)
     if pieces is None:
         return None
     base, on_obs, on_action = pieces
@@ -293,6 +270,25 @@ def tensor_transition(env):
         mask = done.reshape(-1, *(1,) * (s_next.ndim - 1))
         return s_next, reward, terminated, truncated, torch.where(mask, s_reset, s_next)
     return transition
+
+
+def tensor_step(env):
+    """``env``'s step on plain tensors, action → (s', r, done), through its own transforms, for an evaluation
+    that needs no TensorDict; None where ``env`` has a transform or an info entry this does not know.
+
+    s' is what the policy sees next (a done env's: its next episode's first observation, as after TorchRL's
+    partial reset) and r the raw reward (RewardSum's input: the caller sums it). It is ``tensor_transition``'s
+    step with observation statistics that only a frozen RunningObsNorm may have: DoubleToFloat's cast and its
+    normalisation on the observation, ClipAction's clip on the action (tests/envs/test_tensor_step_eval.py
+    checks observations, actions and returns against the TensorDict path)."""
+    transition = tensor_transition(env, train=False)
+    if transition is None:
+        return None
+
+    def step(action: torch.Tensor):
+        _, reward, terminated, truncated, s = transition(action)
+        return s, reward, terminated | truncated
+    return step
 
 
 def find_transform(env, cls):

@@ -63,15 +63,6 @@ class VecGymEnv(EnvBase):
     def _gym_action(self, action: torch.Tensor) -> np.ndarray:
         return (action.argmax(-1) if self._one_hot else action).detach().numpy()
 
-    def step_tensors(self, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """One step without TensorDicts, for code that needs only (s', r, done) (evaluation): the observations
-        (a done env's: its next episode's first), the reward [N, 1] float32 and done [N, 1], as ``_step`` and the
-        partial reset after it give them; info and the ended episodes' last observations are not read."""
-        obs, reward, terminated, truncated, _ = self._env.step(self._gym_action(action))
-        self._next_obs = self._obs(obs)
-        return (self._next_obs, torch.as_tensor(reward, dtype=torch.float32).unsqueeze(-1),
-                torch.as_tensor(terminated | truncated).unsqueeze(-1))
-
     def step_transition(self, action: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """One step on tensors: (s_{t+1}, r [N, 1] float32, terminated [N, 1], truncated [N, 1], info), s_{t+1} of
         a done env being its episode's last observation, as ``_step`` gives them (``obs_after_reset`` gives what
