@@ -17,10 +17,13 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
+from torchrl.modules.distributions.utils import has_analytic_entropy
 from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.utils import distance_loss
 
 from envs.running_stats import RunningMeanStd
 from modules.returns import discounted_returns
+from modules.tensor_act import policy_distribution, value_network
 
 
 def gamma_t(done: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -103,8 +106,13 @@ class LeanClipPPOLoss(ClipPPOLoss):
     and logs clip_fraction, kl_approx, entropy and explained_variance. What it leaves out, per minibatch: the
     batch clone, the ESS and max/mean ratio diagnostics and the functional parameter swap (it is built with
     functional=False: the actor's and critic's own parameters are the loss's). On CartPole's 64-frame minibatches
-    that is ~30% of a whole gradient step (benchmarks/ppo_speed.py, README). tests/unit/test_pg_parts.py checks
-    that both give the same losses and gradients on the same batch, clipped and not."""
+    that is ~30% of a whole gradient step (benchmarks/ppo_speed.py, README).
+
+    Where π_θ and V_w are the recipes' plain networks on the observation (modules/tensor_act.py), forward calls
+    them on the minibatch's tensors and builds π_θ(·|s_t) as the actor would, without the TensorDict modules'
+    bookkeeping (a CartPole gradient step ~25% faster); otherwise through the modules, with TorchRL's functions.
+    tests/unit/test_pg_parts.py checks that both paths and ClipPPOLoss give the same losses and gradients on the
+    same batch, clipped and not."""
 
     def __init__(self, actor, critic, **kwargs):
         for option in ("normalize_advantage", "clip_value", "functional"):
@@ -113,21 +121,88 @@ class LeanClipPPOLoss(ClipPPOLoss):
         kwargs.pop("functional", None)
         super().__init__(actor, critic, functional=False, **kwargs)
 
+    def _on_tensors(self):
+        """(observation → π_θ(·|s), observation → V_w(s)) where the actor and critic are the plain shapes of
+        modules/tensor_act.py and the settings read nothing else, else None (then forward calls the modules on
+        the TensorDict). Looked up per call, so a hook added later sends the loss back to the TensorDict path."""
+        if (self.delay_actor or self.max_importance_ratio is not None or self._entropy_coeff_map is not None
+                or type(self)._critic_loss_inputs is not ClipPPOLoss._critic_loss_inputs):
+            return None
+        distribution = policy_distribution(self.actor_network)
+        value = value_network(self.critic_network, self.tensor_keys.value) if self._has_critic else None
+        if distribution is None or (self._has_critic and value is None):
+            return None
+        return distribution, value
+
+    def minibatch_keys(self) -> tuple | None:
+        """The keys forward reads from a minibatch on tensors (None: any key), so that the update indexes only
+        these (recipes/common/on_policy.update_on_batch)."""
+        if self._on_tensors() is None:
+            return None
+        keys = self.tensor_keys
+        return "observation", keys.action, keys.sample_log_prob, keys.advantage, keys.value_target
+
     def forward(self, td: TensorDictBase) -> TensorDict:
+        parts = self._on_tensors()
+        if parts is None:
+            return self._forward_modules(td)
+        distribution, value = parts
+        keys = self.tensor_keys
+        advantage, action, prev_log_prob = td.get(keys.advantage), td.get(keys.action), td.get(keys.sample_log_prob)
+        if prev_log_prob.requires_grad or action.requires_grad:
+            raise RuntimeError(f"tensordict stored {keys.sample_log_prob} or {keys.action} requires grad.")
+        obs = td.get("observation")
+        dist = distribution(obs)
+        log_prob = dist.log_prob(action)
+        log_weight, kl_approx = (log_prob - prev_log_prob).unsqueeze(-1), (prev_log_prob - log_prob).unsqueeze(-1)
+        entropy = None
+        if self.entropy_bonus:
+            if not has_analytic_entropy(dist):
+                return self._forward_modules(td)  # TorchRL estimates it by sampling
+            entropy = dist.entropy()
+            if not entropy.isfinite().all():
+                return self._forward_modules(td)  # (as TorchRL does then)
+            entropy = entropy.unsqueeze(-1)
+        critic = None
+        if self._has_critic:
+            target, v = td.get(keys.value_target), value(obs)  # G_t, V_w(s_t)
+            critic = (self.critic_coeff * distance_loss(target, v, self.loss_critic_type),
+                      self._explained_variance(target, v))
+        return self._losses(log_weight, kl_approx, advantage, entropy, critic)
+
+    def _explained_variance(self, target: torch.Tensor, value: torch.Tensor) -> torch.Tensor | None:
+        """1 − Var(G − V) / Var(G) over the minibatch, as ClipPPOLoss logs it (None where it does not)."""
+        if not self.log_explained_variance:
+            return None
+        with torch.no_grad():
+            target, value = target.detach(), value.detach()
+            eps = torch.finfo(target.dtype).eps
+            return 1.0 - torch.var(target - value, correction=0, dim=0) / (torch.var(target, correction=0, dim=0) + eps)
+
+    def _forward_modules(self, td: TensorDictBase) -> TensorDict:
+        """The same losses, with π_θ and V_w called on the TensorDict through TorchRL's own functions."""
         td = td.copy()  # the critic writes V_w(s_t) into it: not into the caller's batch
         advantage = td.get(self.tensor_keys.advantage)
         log_weight, dist, kl_approx, _ = self._log_weight(td, adv_shape=advantage.shape[:-1])  # log ρ_t
+        entropy = self._get_entropy(dist, adv_shape=advantage.shape[:-1]) if self.entropy_bonus else None
+        critic = None
+        if self._has_critic:
+            loss_critic, _, ev = self.loss_critic(td)
+            critic = loss_critic, ev
+        return self._losses(log_weight, kl_approx, advantage, entropy, critic)
+
+    def _losses(self, log_weight, kl_approx, advantage, entropy, critic) -> TensorDict:
+        """L^CLIP from log ρ_t and A_t; the entropy and critic terms (c_V-weighted, per frame) averaged."""
         clipped = log_weight.clamp(*self._clip_bounds)  # log clip(ρ_t, 1 − ε, 1 + ε)
         gain = torch.minimum(log_weight.exp() * advantage, clipped.exp() * advantage)
         out = {"loss_objective": -gain.mean(), "kl_approx": kl_approx.detach().mean(),
                "clip_fraction": (clipped != log_weight).float().mean().detach()}
-        if self.entropy_bonus:
-            entropy = self._get_entropy(dist, adv_shape=advantage.shape[:-1])
+        if entropy is not None:
             out["entropy"] = entropy.detach().mean()
             out["loss_entropy"] = self._weighted_loss_entropy(entropy).mean()
-        if self._has_critic:
-            loss_critic, _, explained_variance = self.loss_critic(td)
+        if critic is not None:
+            loss_critic, ev = critic
             out["loss_critic"] = loss_critic.mean()
-            if explained_variance is not None:
-                out["explained_variance"] = explained_variance
+            if ev is not None:
+                out["explained_variance"] = ev
         return TensorDict(out)

@@ -1,7 +1,10 @@
-"""A deterministic policy's action on plain tensors, for evaluation (recipes/common/collector_source.evaluate).
+"""A deterministic policy's action, π_θ(·|s) and V(s) on plain tensors, for evaluation
+(recipes/common/collector_source.evaluate) and PPO's loss (modules/pg_losses.LeanClipPPOLoss).
 
     act = deterministic_act(actor)      # None: not a policy this knows; use actor(td)
     action = act(observation)           # what actor(td)["action"] is under ExplorationType.DETERMINISTIC
+    pi = policy_distribution(actor)     # pi(observation): what actor.get_dist(td) builds
+    v = value_network(critic)           # v(observation): what critic(td)["state_value"] holds
 
 Calling a policy through TensorDict modules costs about twice the network itself on a CartPole batch (their
 wrappers' bookkeeping per call), and most of an evaluation is policy calls. Acting deterministically draws no
@@ -13,15 +16,17 @@ type, and nothing else:
         a = the distribution's ``deterministic_sample`` (the most likely action; a Gaussian's mean)
     QValueActor [TensorDictModule(Q-net: observation → Q(s, ·)), QValueModule without an action mask]
         a = QValueModule's own argmax
+    ValueOperator(V-net: observation → state_value)
 
-tests/unit/test_tensor_act.py checks the actions against the TensorDict call.
+tests/unit/test_tensor_act.py checks the actions against the TensorDict call; tests/unit/test_pg_parts.py the
+loss.
 """
 
 from __future__ import annotations
 
 from tensordict.nn import TensorDictModule
 from torch import nn
-from torchrl.modules import ProbabilisticActor, QValueActor, QValueModule, SafeProbabilisticModule
+from torchrl.modules import ProbabilisticActor, QValueActor, QValueModule, SafeProbabilisticModule, ValueOperator
 
 
 def _plain(*modules) -> bool:
@@ -37,28 +42,56 @@ def _net(module, out: int):
     return None
 
 
-def deterministic_act(policy):
-    """observation → ``policy``'s deterministic action, or None where ``policy`` is not one of the shapes above."""
+def _actor_parts(policy):
+    """(first, second) modules of ``policy`` when it is one of the shapes above, unhooked, else None."""
     modules = getattr(policy, "module", None)
     if not isinstance(modules, nn.ModuleList) or len(modules) != 2 or not _plain(policy, *modules):
         return None
-    first, second = modules
-    if type(first) is not TensorDictModule:
+    if type(modules[0]) is not TensorDictModule:
         return None
-    if type(policy) is ProbabilisticActor and type(second) is SafeProbabilisticModule:
-        net = _net(first, len(second.in_keys))
-        if (net is None or second.num_samples is not None or list(first.out_keys) != list(second.in_keys)
-                or policy.return_composite or not hasattr(second.distribution_class, "deterministic_sample")):
-            return None  # (without deterministic_sample TorchRL falls back to the mean or mode)
-        names = [k[-1] if isinstance(k, tuple) else k for k in second.dist_keys]
-        make = second.distribution_class
-        kwargs = dict(second.distribution_kwargs)
+    return modules[0], modules[1]
 
-        def act(obs):
-            params = net(obs)
-            params = params if isinstance(params, tuple) else (params,)
-            return make(**dict(zip(names, params)), **kwargs).deterministic_sample
-        return act
+
+def policy_distribution(policy):
+    """observation → π_θ(·|s), the distribution ``policy.get_dist(td)`` builds, for a ProbabilisticActor of the
+    shape above (None otherwise). Used by deterministic_act and by modules/pg_losses.LeanClipPPOLoss."""
+    parts = _actor_parts(policy)
+    if parts is None or type(policy) is not ProbabilisticActor or type(parts[1]) is not SafeProbabilisticModule:
+        return None
+    first, second = parts
+    net = _net(first, len(second.in_keys))
+    if (net is None or second.num_samples is not None or list(first.out_keys) != list(second.in_keys)
+            or policy.return_composite):
+        return None
+    names = [k[-1] if isinstance(k, tuple) else k for k in second.dist_keys]
+    make = second.distribution_class
+    kwargs = dict(second.distribution_kwargs)
+
+    def distribution(obs):
+        params = net(obs)
+        params = params if isinstance(params, tuple) else (params,)
+        return make(**dict(zip(names, params)), **kwargs)
+    return distribution
+
+
+def value_network(critic, value_key: str = "state_value"):
+    """observation → V(s): the network of a plain ValueOperator writing ``value_key`` (None otherwise)."""
+    if type(critic) is not ValueOperator or not _plain(critic) or list(critic.out_keys) != [value_key]:
+        return None
+    return _net(critic, 1)
+
+
+def deterministic_act(policy):
+    """observation → ``policy``'s deterministic action, or None where ``policy`` is not one of the shapes above."""
+    parts = _actor_parts(policy)
+    if parts is None:
+        return None
+    first, second = parts
+    if type(policy) is ProbabilisticActor:
+        distribution = policy_distribution(policy)
+        if distribution is None or not hasattr(second.distribution_class, "deterministic_sample"):
+            return None  # (without deterministic_sample TorchRL falls back to the mean or mode)
+        return lambda obs: distribution(obs).deterministic_sample
     if (type(policy) is QValueActor and type(second) is QValueModule and second.action_mask_key is None
             and second.strict_shape is True):  # (other settings may reshape the action)
         net = _net(first, 1)

@@ -251,6 +251,9 @@ def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimat
                 if cfg.normalize_advantage:
                     data["advantage"] = normalize(data["advantage"])
             flat = data.reshape(-1)
+            keys = getattr(loss_module, "minibatch_keys", lambda: None)()
+            if keys is not None:  # (a loss that says what it reads: only those are indexed per minibatch)
+                flat = flat.select(*keys)
         for batch in minibatches(flat, cfg.minibatch_size):
             if shard is not None:
                 batch = batch[shard[0]::shard[1]]

@@ -241,7 +241,9 @@ def test_return_scaler_divides_rewards_by_the_std_of_the_running_return():
                                                      ("InvertedPendulum-v5", False, 0.0),
                                                      ("InvertedPendulum-v5", False, 0.1)])
 def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
-    """On the same batch, with some ratios far outside 1 ± ε: the same losses and the same gradients."""
+    """On the same batch, with some ratios far outside 1 ± ε: the same losses and the same gradients from
+    ClipPPOLoss, from LeanClipPPOLoss on tensors (separate networks) and from LeanClipPPOLoss through the
+    modules (a shared torso; and forced, for separate networks)."""
     env = make_gym_env(env_id, num_envs=4, seed=0)
     torch.manual_seed(5)
     actor, critic = make_actor_critic(env, shared=shared)
@@ -250,25 +252,48 @@ def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
     td["action_log_prob"] = td["action_log_prob"].detach() + torch.randn(td.shape) * 0.5  # ρ spread around 1
     td["advantage"], td["value_target"] = torch.randn(td.shape + (1,)), torch.randn(td.shape + (1,))
     outs, grads = {}, {}
-    for impl in ("torchrl", "lean"):
-        cfg = ppo.Config(env=env_id, loss_impl=impl, entropy_coef=entropy, clip_epsilon=0.1)
+    for impl in ("torchrl", "lean", "lean modules"):
+        cfg = ppo.Config(env=env_id, loss_impl=impl.split()[0], entropy_coef=entropy, clip_epsilon=0.1)
         loss = ppo.make_loss(cfg, actor, critic)
+        if impl == "lean":
+            assert (loss._on_tensors() is None) == shared  # a shared torso: through the modules
+            keys = loss.minibatch_keys()
+            assert (keys is None) == shared
+            batch = td.select(*keys) if keys else td.clone()
         params = list(loss.parameters())
         torch.manual_seed(6)  # (an entropy without a closed form is estimated by sampling)
-        out = loss(td.clone())
+        if impl == "lean modules":
+            out = loss._forward_modules(td.clone())
+        else:
+            out = loss(batch if impl == "lean" else td.clone())
         for p in params:
             p.grad = None
         sum(v for k, v in out.items() if k.startswith("loss_")).backward()
-        outs[impl] = {k: v.detach() for k, v in out.items() if k.startswith("loss_") or k == "clip_fraction"}
+        outs[impl] = {k: v.detach() for k, v in out.items()}
         grads[impl] = [p.grad.clone() if p.grad is not None else None for p in params]
-    assert outs["torchrl"].keys() == outs["lean"].keys()
+    assert outs["lean"].keys() == outs["lean modules"].keys()
+    assert {k for k in outs["torchrl"] if k.startswith("loss_")} == {k for k in outs["lean"] if k.startswith("loss_")}
     assert 0 < float(outs["lean"]["clip_fraction"]) < 1
-    for k in outs["torchrl"]:
-        torch.testing.assert_close(outs["lean"][k], outs["torchrl"][k], rtol=1e-6, atol=1e-7, msg=k)
-    for a, b in zip(grads["torchrl"], grads["lean"], strict=True):
-        assert (a is None) == (b is None)
-        if a is not None:
-            torch.testing.assert_close(b, a, rtol=1e-6, atol=1e-7)
+    for impl in ("lean", "lean modules"):
+        for k in outs[impl]:
+            torch.testing.assert_close(outs[impl][k], outs["torchrl"][k], rtol=1e-6, atol=1e-7, msg=k)
+        for a, b in zip(grads["torchrl"], grads[impl], strict=True):
+            assert (a is None) == (b is None)
+            if a is not None:
+                torch.testing.assert_close(b, a, rtol=1e-6, atol=1e-7)
+    assert "clip_fraction" in outs["torchrl"] and "explained_variance" in outs["lean"]
+
+
+def test_lean_ppo_loss_leaves_tensors_for_a_hooked_actor(cartpole):
+    """A hook on π_θ may change what it computes: the loss then calls the modules, as TorchRL would."""
+    actor, critic = make_actor_critic(cartpole)
+    loss = ppo.make_loss(ppo.Config(), actor, critic)
+    assert loss._on_tensors() is not None
+    handle = actor.module[0].register_forward_hook(lambda module, args, out: out)
+    assert loss._on_tensors() is None and loss.minibatch_keys() is None
+    handle.remove()
+    critic.register_forward_pre_hook(lambda module, args: None)
+    assert loss._on_tensors() is None
 
 
 def test_lean_ppo_loss_refuses_what_it_does_not_compute(cartpole):
