@@ -26,7 +26,7 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, tensor_transition, vector_env
-from modules.tensor_act import deterministic_act
+from modules.tensor_act import deterministic_act, sampling_act
 
 
 def reads_only_observation(policy, *, unknown: bool) -> bool:
@@ -92,14 +92,18 @@ class CollectorSource:
         batch = ids.shape
         no = torch.zeros(*batch, 1, dtype=torch.bool)  # carried steps are never done: done envs were reset
         root, nxt, traj = {}, {}, []  # key → the T steps' tensors, stacked once at the end
+        # a ~ π_θ(·|s_t) on tensors where the policy is a plain ProbabilisticActor: what it would write into td
+        act = sampling_act(c._wrapped_policy) if c.exploration_type == ExplorationType.RANDOM else None
         with set_exploration_type(c.exploration_type):
             for _ in range(c.frames_per_batch):
-                td = TensorDict._new_unsafe(
-                    {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g},
-                    batch_size=batch)
-                out = c._wrapped_policy(td)
-                if out is not td:  # (TensorDict modules write into their input; the Collector merges the rest)
-                    td.update(out, keys_to_update=c._policy_output_keys)
+                td = {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g}
+                if act is not None:
+                    td = TensorDict._new_unsafe({**td, **act(s)}, batch_size=batch)
+                else:
+                    td = TensorDict._new_unsafe(td, batch_size=batch)
+                    out = c._wrapped_policy(td)
+                    if out is not td:  # (TensorDict modules write into their input; the Collector merges the rest)
+                        td.update(out, keys_to_update=c._policy_output_keys)
                 s_next, r, terminated, truncated, s = self._transition(td.get("action"))
                 done = terminated | truncated
                 g_next = g + r  # G as RewardSum sums it

@@ -1,4 +1,4 @@
-"""modules/tensor_act.deterministic_act gives the recipes' policies' deterministic actions without TensorDicts:
+"""modules/tensor_act gives the recipes' policies' deterministic and sampled actions without TensorDicts:
 the same actions as the TensorDict call, and evaluations with the same returns."""
 
 import pytest
@@ -11,7 +11,7 @@ from torchrl.modules import ProbabilisticActor, QValueActor
 
 from envs.gym_envs import find_transform, make_gym_env
 from envs.obs_norm import RunningObsNorm
-from modules.tensor_act import deterministic_act
+from modules.tensor_act import deterministic_act, sampling_act
 from recipes import dqn, ppo
 from recipes.common.collector_source import evaluate
 from recipes.common.on_policy import make_eval_policy, make_networks
@@ -79,3 +79,33 @@ def test_other_policies_are_called_with_tensordicts():
         TensorDictModule(nn.Linear(4, 2), in_keys=["observation"], out_keys=["logits"]), in_keys=["logits"],
         distribution_class=torch.distributions.Categorical, spec=env.action_spec)
     assert deterministic_act(no_deterministic_sample) is None
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "HalfCheetah-v5"])
+def test_sampled_actions_and_draws_equal_the_tensordict_call(env_id):
+    """sampling_act writes what the actor writes under RANDOM exploration, from the same draws of the global RNG."""
+    env, actor = ppo_actor(env_id)
+    act = sampling_act(actor)
+    assert act is not None
+    obs = torch.randn(64, env.observation_spec["observation"].shape[-1])
+    with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
+        torch.manual_seed(1)
+        want = actor(TensorDict({"observation": obs}, batch_size=[64]))
+        after_want = torch.get_rng_state()
+        torch.manual_seed(1)
+        got = act(obs)
+        assert torch.equal(torch.get_rng_state(), after_want)
+    assert list(got) == [k for k in want.keys() if k != "observation"]
+    for k, v in got.items():
+        assert v.dtype == want[k].dtype and torch.equal(v, want[k]), k
+    assert not torch.equal(got["action"], act(obs)["action"])  # a new draw each call
+
+
+def test_policies_with_their_own_generator_or_without_log_prob_sample_with_tensordicts():
+    env, actor = ppo_actor("CartPole-v1")
+    module = TensorDictModule(nn.Linear(4, 2), in_keys=["observation"], out_keys=["logits"])
+    no_log_prob = ProbabilisticActor(module, in_keys=["logits"], distribution_class=torch.distributions.Categorical,
+                                     spec=env.action_spec)
+    assert sampling_act(no_log_prob) is None
+    actor.module[1]._generator = torch.Generator().manual_seed(0)
+    assert sampling_act(actor) is None
