@@ -4,10 +4,12 @@
   ``envs/vec_gym.VecGymEnv`` (+ RewardSum), what ``make_gym_env`` builds now; the Collector with the PPO
   policy on top of each; and the recipes' ``CollectorSource``, which runs the Collector's loop on tensors
   (``envs.gym_envs.tensor_transition``);
-* policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling, with
-  ``torch.distributions`` argument checks on (before) and off (now, ``configure_process``);
+* policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling: called on a
+  TensorDict with ``torch.distributions`` argument checks on (before) and off (``configure_process``), and
+  ``modules/tensor_act.sampling_act`` on the tensors (now: what CollectorSource's tensor loop calls);
 * PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
-  (before) and ``modules/pg_losses.LeanClipPPOLoss`` (now);
+  (before) and ``modules/pg_losses.LeanClipPPOLoss``, its networks called through the TensorDict modules and on
+  the minibatch's tensors (now);
 * DQN gradient step (discrete envs: loss, backward, Adam) on 64-transition minibatches: TorchRL's ``DQNLoss``
   (before) and ``modules/dqn_loss.LeanDQNLoss`` (now);
 * evaluation: one ``collector_source.evaluate`` of 10 episodes with the PPO policy, acting deterministically,
@@ -42,7 +44,7 @@ from torchrl.objectives import HardUpdate
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
-from modules.tensor_act import deterministic_act
+from modules.tensor_act import deterministic_act, sampling_act
 from recipes import dqn, ppo
 from recipes.common.collector_source import CollectorSource, evaluate
 from recipes.common.config import configure_process
@@ -129,8 +131,15 @@ def source_step(env, actor):
     return step
 
 
-def policy_call(actor, obs, validate: bool):
+def policy_call(actor, obs, validate: bool, tensors: bool = False):
     td = obs.select("observation")
+    if tensors:  # what CollectorSource's tensor loop calls: modules/tensor_act.sampling_act
+        act, x = sampling_act(actor), td["observation"]
+
+        def call_on_tensors(_):
+            with torch.no_grad():
+                act(x)
+        return call_on_tensors
 
     def call(_):
         torch.distributions.Distribution.set_default_validate_args(validate)
@@ -140,10 +149,12 @@ def policy_call(actor, obs, validate: bool):
     return call
 
 
-def ppo_gradient_step(cfg: ppo.Config, env, impl: str, minibatches: list):
+def ppo_gradient_step(cfg: ppo.Config, env, impl: str, minibatches: list, tensors: bool = True):
     torch.manual_seed(0)
     actor, critic = make_networks(cfg, env, critic=True)
     loss = ppo.make_loss(ppo.Config(env=cfg.env, loss_impl=impl), actor, critic)
+    if not tensors:  # LeanClipPPOLoss calling π_θ and V_w through the TensorDict modules
+        loss._on_tensors = lambda: None
     optim = make_optimizer(cfg, loss, actor, critic)
     params = [p for group in optim.param_groups for p in group["params"]]
 
@@ -250,12 +261,15 @@ def main(argv=None) -> dict:
                 make_gym_env(env_id, num_envs=n, seed=0), actor),
         },
         "policy call (sampling)": {
-            "before: argument checks on": policy_call(actor, obs, True),
-            "now: argument checks off": policy_call(actor, obs, False),
+            "before: TensorDict call, argument checks on": policy_call(actor, obs, True),
+            "(TensorDict call, argument checks off)": policy_call(actor, obs, False),
+            "now: sampling_act on tensors, argument checks off": policy_call(actor, obs, False, tensors=True),
         },
         f"PPO gradient step ({minibatches[0].numel()}-frame minibatch)": {
             "before: ClipPPOLoss": ppo_gradient_step(cfg, now_env, "torchrl", minibatches),
-            "now: LeanClipPPOLoss": ppo_gradient_step(cfg, now_env, "lean", minibatches),
+            "(LeanClipPPOLoss, networks called through the TensorDict modules)": ppo_gradient_step(
+                cfg, now_env, "lean", minibatches, tensors=False),
+            "now: LeanClipPPOLoss, networks called on tensors": ppo_gradient_step(cfg, now_env, "lean", minibatches),
         },
     }
     eval_env = lambda: make_gym_env(env_id, num_envs=10, seed=3, train=False)  # noqa: E731
