@@ -140,7 +140,8 @@ class LeanClipPPOLoss(ClipPPOLoss):
         if self._on_tensors() is None:
             return None
         keys = self.tensor_keys
-        return "observation", keys.action, keys.sample_log_prob, keys.advantage, keys.value_target
+        return ("observation", keys.action, keys.sample_log_prob, keys.advantage,
+                *((keys.value_target,) if self._has_critic else ()))
 
     def forward(self, td: TensorDictBase) -> TensorDict:
         parts = self._on_tensors()

@@ -302,3 +302,16 @@ def test_lean_ppo_loss_refuses_what_it_does_not_compute(cartpole):
     actor, critic = make_actor_critic(cartpole)
     with pytest.raises(ValueError, match="normalize_advantage"):
         LeanClipPPOLoss(actor, critic, normalize_advantage=True)
+
+
+def test_lean_ppo_loss_without_a_critic_term_reads_no_value_target(cartpole):
+    """c_V = 0 drops the critic's term: the minibatch keys leave value_target out and the loss still runs."""
+    actor, critic = make_actor_critic(cartpole)
+    loss = ppo.make_loss(ppo.Config(value_coef=0.0), actor, critic)
+    keys = loss.minibatch_keys()
+    assert keys is not None and "value_target" not in keys
+    with torch.no_grad():
+        td = cartpole.rollout(8, actor, break_when_any_done=False).reshape(-1)
+    td["advantage"] = torch.randn(td.shape + (1,))
+    out = loss(td.select(*keys))
+    assert "loss_critic" not in out.keys() and torch.isfinite(out["loss_objective"])
