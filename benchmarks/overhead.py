@@ -137,6 +137,7 @@ def policy_call(actor, obs, validate: bool, tensors: bool = False):
         act, x = sampling_act(actor), td["observation"]
 
         def call_on_tensors(_):
+            torch.distributions.Distribution.set_default_validate_args(validate)
             with torch.no_grad():
                 act(x)
         return call_on_tensors
@@ -165,7 +166,8 @@ def ppo_gradient_step(cfg: ppo.Config, env, impl: str, minibatches: list, tensor
 
 
 def ppo_minibatches(cfg: ppo.Config, env, actor) -> list:
-    """The recipe's minibatches of one collected batch, A_t estimated (as update_on_batch gives them)."""
+    """The recipe's minibatches of one collected batch, A_t estimated, every key kept (update_on_batch indexes
+    only a LeanClipPPOLoss's minibatch_keys; the gradient-step rows time the loss, not the index)."""
     loss = ppo.make_loss(cfg, actor, make_networks(cfg, env, critic=True)[1])
     collector = Collector(env, actor, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                           auto_register_policy_transforms=False)

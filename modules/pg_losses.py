@@ -115,19 +115,25 @@ class LeanClipPPOLoss(ClipPPOLoss):
     same batch, clipped and not."""
 
     def __init__(self, actor, critic, **kwargs):
-        for option in ("normalize_advantage", "clip_value", "functional"):
+        for option in ("normalize_advantage", "clip_value", "functional", "advantage_norm"):
             if kwargs.get(option):
-                raise ValueError(f"LeanClipPPOLoss does not take {option}=True (use ClipPPOLoss)")
+                raise ValueError(f"LeanClipPPOLoss does not take {option} (use ClipPPOLoss)")
+        if kwargs.get("reduction") not in (None, "mean"):
+            raise ValueError(f"LeanClipPPOLoss averages its losses; reduction={kwargs['reduction']!r} needs "
+                             "ClipPPOLoss")
         kwargs.pop("functional", None)
         super().__init__(actor, critic, functional=False, **kwargs)
+
+    TORCHRL_PARTS = ("_log_weight", "_get_cur_log_prob", "_get_entropy", "loss_critic", "_critic_loss_inputs",
+                     "_weighted_loss_entropy")
 
     def _on_tensors(self):
         """(observation → π_θ(·|s), observation → V_w(s)) where the actor and critic are the plain shapes of
         modules/tensor_act.py and the settings read nothing else, else None (then forward calls the modules on
         the TensorDict). Looked up per call, so a hook added later sends the loss back to the TensorDict path."""
         if (self.delay_actor or self.max_importance_ratio is not None or self._entropy_coeff_map is not None
-                or type(self)._critic_loss_inputs is not ClipPPOLoss._critic_loss_inputs):
-            return None
+                or any(getattr(type(self), f) is not getattr(ClipPPOLoss, f) for f in self.TORCHRL_PARTS)):
+            return None  # (a subclass that changes one of TorchRL's parts gets the path that calls it)
         distribution = policy_distribution(self.actor_network)
         value = value_network(self.critic_network, self.tensor_keys.value) if self._has_critic else None
         if distribution is None or (self._has_critic and value is None):
@@ -139,11 +145,15 @@ class LeanClipPPOLoss(ClipPPOLoss):
         these (recipes/common/on_policy.update_on_batch)."""
         if self._on_tensors() is None:
             return None
-        keys = self.tensor_keys
+        keys = self.tensor_keys  # (with the mask keys ClipPPOLoss would honour, so that forward can refuse them)
         return ("observation", keys.action, keys.sample_log_prob, keys.advantage,
-                *((keys.value_target,) if self._has_critic else ()))
+                *((keys.value_target,) if self._has_critic else ()), *self._loss_mask_keys())
 
     def forward(self, td: TensorDictBase) -> TensorDict:
+        for key in self._loss_mask_keys():
+            if td.get(key, None) is not None:
+                raise ValueError(f"LeanClipPPOLoss does not mask frames ({key!r} is in the batch); use ClipPPOLoss "
+                                 "(--loss-impl torchrl)")
         parts = self._on_tensors()
         if parts is None:
             return self._forward_modules(td)

@@ -99,15 +99,16 @@ def sampling_act(policy):
         return None
     first, second, net, build = found
     if (not second.return_log_prob or getattr(second, "_generator", None) is not None
-            or getattr(second, "_generator_key", None) is not None or len(second.dist_sample_keys) != 1):
-        return None
-    param_keys, (action_key,), log_prob_key = list(first.out_keys), second.dist_sample_keys, second.log_prob_key
+            or getattr(second, "_generator_key", None) is not None or list(second.dist_sample_keys) != ["action"]
+            or not all(isinstance(k, str) for k in (*first.out_keys, second.log_prob_key))):
+        return None  # (nested keys: a flat dict of tensors would not nest them as the TensorDict call does)
+    param_keys, log_prob_key = list(first.out_keys), second.log_prob_key
 
     def act(obs):
         params = net(obs)
         dist = build(params)
         action, log_prob = sample_and_log_prob(dist, reparameterize=dist.has_rsample)
-        return {**dict(zip(param_keys, params)), action_key: action, log_prob_key: log_prob}
+        return {**dict(zip(param_keys, params)), "action": action, log_prob_key: log_prob}
     return act
 
 

@@ -253,7 +253,7 @@ def update_on_batch(cfg: PGConfig, data, loss_module, optim, *, estimate=estimat
             flat = data.reshape(-1)
             keys = getattr(loss_module, "minibatch_keys", lambda: None)()
             if keys is not None:  # (a loss that says what it reads: only those are indexed per minibatch)
-                flat = flat.select(*keys)
+                flat = flat.select(*keys, strict=False)  # (a missing key: the loss's own error)
         for batch in minibatches(flat, cfg.minibatch_size):
             if shard is not None:
                 batch = batch[shard[0]::shard[1]]

@@ -259,7 +259,7 @@ def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
             assert (loss._on_tensors() is None) == shared  # a shared torso: through the modules
             keys = loss.minibatch_keys()
             assert (keys is None) == shared
-            batch = td.select(*keys) if keys else td.clone()
+            batch = td.select(*keys, strict=False) if keys else td.clone()
         params = list(loss.parameters())
         torch.manual_seed(6)  # (an entropy without a closed form is estimated by sampling)
         if impl == "lean modules":
@@ -313,5 +313,48 @@ def test_lean_ppo_loss_without_a_critic_term_reads_no_value_target(cartpole):
     with torch.no_grad():
         td = cartpole.rollout(8, actor, break_when_any_done=False).reshape(-1)
     td["advantage"] = torch.randn(td.shape + (1,))
-    out = loss(td.select(*keys))
+    out = loss(td.select(*keys, strict=False))
     assert "loss_critic" not in out.keys() and torch.isfinite(out["loss_objective"])
+
+
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "InvertedPendulum-v5"])
+def test_lean_ppo_loss_without_a_closed_form_entropy_falls_back_as_torchrl(env_id, monkeypatch):
+    """An entropy TorchRL must estimate by sampling sends the minibatch through the modules: the same losses,
+    gradients and random draws as ClipPPOLoss, on the selected keys alone."""
+    import modules.pg_losses as pg
+    import torchrl.objectives.ppo as torchrl_ppo
+
+    monkeypatch.setattr(pg, "has_analytic_entropy", lambda dist: False)
+    monkeypatch.setattr(torchrl_ppo, "has_analytic_entropy", lambda dist: False)
+    env = make_gym_env(env_id, num_envs=4, seed=0)
+    torch.manual_seed(5)
+    actor, critic = make_actor_critic(env)
+    with torch.no_grad():
+        td = env.rollout(8, actor, break_when_any_done=False).reshape(-1)
+    td["advantage"], td["value_target"] = torch.randn(td.shape + (1,)), torch.randn(td.shape + (1,))
+    outs, rng = {}, {}
+    for impl in ("torchrl", "lean"):
+        loss = ppo.make_loss(ppo.Config(env=env_id, loss_impl=impl, entropy_coef=0.1), actor, critic)
+        batch = td.select(*loss.minibatch_keys(), strict=False) if impl == "lean" else td.clone()
+        torch.manual_seed(6)
+        outs[impl] = {k: v.detach() for k, v in loss(batch).items() if k.startswith("loss_")}
+        rng[impl] = torch.get_rng_state()
+    assert torch.equal(rng["lean"], rng["torchrl"])
+    for k in outs["torchrl"]:
+        torch.testing.assert_close(outs["lean"][k], outs["torchrl"][k], rtol=1e-6, atol=1e-7, msg=k)
+
+
+def test_lean_ppo_loss_refuses_masks_and_other_reductions(cartpole):
+    from modules.pg_losses import LeanClipPPOLoss
+
+    actor, critic = make_actor_critic(cartpole)
+    with pytest.raises(ValueError, match="reduction"):
+        LeanClipPPOLoss(actor, critic, reduction="sum")
+    loss = ppo.make_loss(ppo.Config(), actor, critic)
+    with torch.no_grad():
+        td = cartpole.rollout(8, actor, break_when_any_done=False).reshape(-1)
+    td["advantage"], td["value_target"] = torch.randn(td.shape + (1,)), torch.randn(td.shape + (1,))
+    td["collector", "mask"] = torch.ones(td.shape, dtype=torch.bool)
+    assert ("collector", "mask") in td.select(*loss.minibatch_keys(), strict=False).keys(True)
+    with pytest.raises(ValueError, match="does not mask frames"):
+        loss(td)
