@@ -28,7 +28,8 @@ def run_side(args, actors: int, repeat: int) -> dict:
     cfg = alphazero.Config(env=args.env, board_size=args.board_size, win_length=args.win_length, num_actors=actors,
                            total_frames=args.frames, eval_every=args.frames, checkpoint_every=args.frames,
                            eval_games=2, gnugo_level=(-1,), seed=repeat, logger="none", quiet=True,
-                           run_dir=str(OUT.parent / "runs" / f"alphazero-{args.env}{args.board_size}-a{actors}-r{repeat}"))
+                           run_dir=str(OUT.parent / "runs"
+                                       / f"alphazero-{args.env}{args.board_size}-a{actors}-r{repeat}"))
     t0 = time.perf_counter()
     s = alphazero.train(cfg)
     wall = time.perf_counter() - t0

@@ -49,7 +49,7 @@ import torch
 from benchmarks.common import fmt, loadavg, log, source_state, write_results
 from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
                                   time_per_call, timed_make_buffer)
-from envs.gym_envs import _atari, make_gym_env, require_discrete
+from envs.gym_envs import atari_env, make_gym_env, require_discrete
 from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
@@ -63,7 +63,7 @@ def frame_replay_status() -> str | None:
     """None when modules/frame_replay.py (the Atari replay buffer dqn uses) imports, else why not."""
     try:
         importlib.import_module("modules.frame_replay").FrameStackReplay  # noqa: B018
-    except Exception as e:  # noqa: BLE001: any failure means (c) cannot run yet
+    except Exception as e:  # noqa: BLE001 (any failure means (c) cannot run yet)
         return f"{type(e).__name__}: {e}"
     return None
 
@@ -72,7 +72,7 @@ def frame_replay_status() -> str | None:
 # (a), (a'): the gymnasium vector env without TorchRL
 # =====================================================================================================
 def raw_vec_env(num_envs: int, sticky: float = 0.0) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv([lambda: _atari(ENV_ID, sticky, False)] * num_envs,
+    return gym.vector.SyncVectorEnv([lambda: atari_env(ENV_ID, sticky, False)] * num_envs,
                                     autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 

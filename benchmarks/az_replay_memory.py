@@ -31,7 +31,7 @@ DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "az_replay_memory.json"
 
 def random_positions(game: Go, rng: np.random.Generator, count: int):
     """``count`` positions from random games of ``game``'s batch (restarted when they end)."""
-    B, N, A = game.num_games, game.size, game.num_actions
+    N, A = game.size, game.num_actions
     chunks = []
     while sum(len(c["z"]) for c in chunks) < count:
         if game.done.all():

@@ -15,10 +15,10 @@ change in the machine's load hits every side alike):
   only) to split that time up and to stamp each evaluation with its wall time.
 * plain (N envs): the same algorithm in plain PyTorch + gymnasium, written here: a ``SyncVectorEnv`` of N envs
   with SAME_STEP autoreset (the true s' of a finished episode comes from ``info["final_obs"]``), a NumPy ring
-  buffer sampled through torch views, the same MLP, Adam, minibatch, ε schedule, target sync, γ, gradient clip and mean-δ² loss, and the
-  same evaluation protocol (every ``eval_every`` frames and at the end, the first episode of each of
-  ``eval_episodes`` separate envs, greedy). With N = num_envs (8) the cadence is the recipe's: collect
-  ``frames_per_batch`` frames, then ``frames_per_batch / update_every`` updates. With N = 1 it is CleanRL-style:
+  buffer sampled through torch views, the same MLP, Adam, minibatch, ε schedule, target sync, γ, gradient clip
+  and mean-δ² loss, and the same evaluation protocol (every ``eval_every`` frames and at the end, the first
+  episode of each of ``eval_episodes`` separate envs, greedy). With N = num_envs (8) the cadence is the recipe's:
+  collect ``frames_per_batch`` frames, then ``frames_per_batch / update_every`` updates. With N = 1 it is CleanRL-style:
   one update after every ``update_every`` frames; the number of updates per frame is the same.
 
 Every hyperparameter is read from ``dqn.Config()`` (``--quick`` shrinks only the budget), so the sides cannot
@@ -445,8 +445,8 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     res["replay_extend_batch"] = time_per_call(lambda: buffer.extend(flat), n(20), repeats)
     res["replay_sample"] = time_per_call(lambda: buffer.sample(cfg.batch_size), n(300), repeats)
     res["replay_sample_phase"] = time_per_call(
-        lambda: list(dqn.draw_minibatches(buffer, cfg.batch_size, cfg.frames_per_batch // cfg.update_every)), n(20), repeats
-    ) / (cfg.frames_per_batch // cfg.update_every)  # one draw per update phase, as dqn.train does
+        lambda: list(dqn.draw_minibatches(buffer, cfg.batch_size, cfg.frames_per_batch // cfg.update_every)), n(20),
+        repeats) / (cfg.frames_per_batch // cfg.update_every)  # one draw per update phase, as dqn.train does
     sample = buffer.sample(cfg.batch_size)
     res["loss_forward"] = time_per_call(lambda: loss_module(sample), n(200), repeats)
 
@@ -692,14 +692,16 @@ def main(argv: list[str] | None = None) -> dict:
         n_seeds = len(seeds)
         print()
         print(f"### DQN on {base_cfg.env}: ours vs plain PyTorch + gymnasium ({base_cfg.total_frames} frames, "
-              f"{n_seeds} seed{'s' if n_seeds > 1 else ''}, median [min–max]{', --quick budget' if args.quick else ''})")
+              f"{n_seeds} seed{'s' if n_seeds > 1 else ''}, median [min–max]"
+              f"{', --quick budget' if args.quick else ''})")
         print()
         print(f"| implementation | SPS | SPS excl. eval | wall s | frames to {args.target:g} | s to {args.target:g} "
               f"| best eval return |")
         print("|---|---|---|---|---|---|---|")
         for side in sides:
             rs = runs[side]
-            print(f"| {labels[side]} | {fmt_range([r['sps'] for r in rs])} | {fmt_range([r['sps_excl_eval'] for r in rs])} "
+            print(f"| {labels[side]} | {fmt_range([r['sps'] for r in rs])} "
+                  f"| {fmt_range([r['sps_excl_eval'] for r in rs])} "
                   f"| {fmt_range([r['wall_s'] for r in rs], '.1f')} | {fmt_range([r['frames_to_target'] for r in rs])} "
                   f"| {fmt_range([r['wall_s_to_target'] for r in rs], '.1f')} "
                   f"| {fmt_range([r['best_eval_return'] for r in rs], '.1f')} |")
@@ -709,7 +711,8 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{fmt_x(q['frames_to_target'])} | {fmt_x(q['wall_s_to_target'])} "
                   f"({q['seeds_both_reached']} seed{'s' if q['seeds_both_reached'] != 1 else ''}) | |")
         print()
-        print("Where the wall time of the runs goes (s, median over seeds; ours: timers around Trainer/buffer methods):")
+        print("Where the wall time of the runs goes (s, median over seeds; ours: timers around Trainer/buffer "
+              "methods):")
         print()
         keys = ["collect", "extend", "sample", "update", "eval", "checkpoint_plot"]
         names = dict(collect="collect (env + policy + collector)", extend="replay extend", sample="replay sample",

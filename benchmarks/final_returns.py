@@ -23,16 +23,9 @@ import time
 from pathlib import Path
 
 from benchmarks.common import loadavg, log
+from recipes.common.solved import threshold  # the return at which a task counts as solved
 
 OUT = Path("benchmarks/out/final_returns")
-
-# The return at which a task counts as solved (CartPole: gymnasium's threshold; InvertedPendulum: 900 of 1000).
-SOLVED = {"CartPole-v1": 475.0, "InvertedPendulum-v5": 900.0}
-
-
-def threshold(recipe: str, env: str) -> float:
-    """The task's threshold, the same for every recipe (linear MC control too, since issue 9: it once had 400)."""
-    return SOLVED[env]
 
 # (recipe, env) pairs measured: every learning recipe of Parts II-III on its default env, and PPO on both.
 TASKS = [("linear_q", "CartPole-v1"), ("linear_mc", "CartPole-v1"),
@@ -80,7 +73,8 @@ def report() -> None:
         bests = ", ".join(f"{r['best']:.0f}" for r in rows)
         last3 = ", ".join(f"{r['last3']:.0f}" for r in rows)
         print(f"{path.stem}: seeds {','.join(str(r['seed']) for r in rows)}; final {finals} "
-              f"(solved {solved}/{len(rows)} at {target:.0f}; median {statistics.median(r['final'] for r in rows):.0f}); "
+              f"(solved {solved}/{len(rows)} at {target:.0f}; "
+              f"median {statistics.median(r['final'] for r in rows):.0f}); "
               f"best {bests}; last-3 mean {last3}; "
               f"{statistics.median(r['wall_s'] for r in rows):.0f} s per run; options {rows[0]['options']}")
 

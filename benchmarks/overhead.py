@@ -37,13 +37,13 @@ import torch
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector
-from torchrl.envs import Compose, GymWrapper
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import OneHotCategorical, ProbabilisticActor
 from torchrl.objectives import HardUpdate
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
-from envs.gym_envs import env_transforms, gym_id, make_gym_env, vector_env
+from envs.gym_envs import gym_id, make_gym_env, vector_env
+from envs.gymwrapper_env import gymwrapper_env, same_step_vec
 from modules.tensor_act import deterministic_act, sampling_act
 from recipes import dqn, ppo
 from recipes.common.collector_source import CollectorSource, evaluate
@@ -52,20 +52,8 @@ from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
 
 FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py", "modules/tensor_act.py",
-         "recipes/common/config.py", "recipes/common/collector_source.py", "benchmarks/overhead.py")
-
-
-def same_step_vec(make_one, num_envs: int) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
-
-
-def gymwrapper_env(make_one, num_envs: int, seed: int):
-    """The env path before issue 14: TorchRL's GymWrapper over the same SAME_STEP vector env, with make_gym_env's
-    transforms (envs.gym_envs.env_transforms, without observation normalisation)."""
-    env = GymWrapper(same_step_vec(make_one, num_envs), device="cpu")  # a TransformedEnv (VecGymEnvTransform)
-    env = env.append_transform(Compose(*env_transforms(env, atari=False)))
-    env.set_seed(seed)
-    return env
+         "recipes/common/config.py", "recipes/common/collector_source.py", "benchmarks/overhead.py",
+         "envs/gymwrapper_env.py")
 
 
 def heuristic_actions(space, obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:

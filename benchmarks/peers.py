@@ -106,7 +106,7 @@ SB3_DQN_ATARI = dict(env_wrapper="AtariWrapper", frame_stack=4, policy="CnnPolic
                      buffer_size=100_000, learning_rate=1e-4, batch_size=32, learning_starts=100_000,
                      target_update_interval=1000, train_freq=4, gradient_steps=1, exploration_fraction=0.1,
                      exploration_final_eps=0.01, optimize_memory_usage=False)
-# ALE/Pong-v5 made as ours makes it (envs/gym_envs.py _atari: the skip is the wrapper's; ours' default
+# ALE/Pong-v5 made as ours makes it (envs/gym_envs.py atari_env: the skip is the wrapper's; ours' default
 # --sticky-actions 0; ATARI_MAX_FRAMES)
 ATARI_ENV_KWARGS = dict(frameskip=1, repeat_action_probability=0.0, max_num_frames_per_episode=108_000)
 

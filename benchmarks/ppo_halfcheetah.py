@@ -19,8 +19,6 @@ import platform
 import statistics
 from pathlib import Path
 
-import torch
-
 from recipes.common.config import configure_process
 from recipes import ppo
 
@@ -47,7 +45,8 @@ def main(argv: list[str] | None = None) -> dict:
                          eval_history=s["eval_history"]))
         print(f"seed {seed}: " + "  ".join(f"{f // 1000}k:{r:.0f}" for f, r in s["eval_history"]))
     print(f"\nPPO on HalfCheetah-v5, {args.frames:,} steps, CPU settings ({platform.processor() or 'cpu'}, 1 thread)")
-    print(f"{'seed':>4} | {'final eval':>10} | {'best eval':>9} | {'train (last)':>12} | {'wall (min)':>10} | {'SPS':>6}")
+    print(f"{'seed':>4} | {'final eval':>10} | {'best eval':>9} | {'train (last)':>12} | {'wall (min)':>10} "
+          f"| {'SPS':>6}")
     for r in rows:
         train = f"{r['final_train']:.1f}" if r["final_train"] is not None else "-"
         print(f"{r['seed']:>4} | {r['final_eval']:>10.1f} | {r['best_eval']:>9.1f} | {train:>12} | "

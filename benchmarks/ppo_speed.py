@@ -1,7 +1,7 @@
 """PPO on CartPole-v1 and HalfCheetah-v5: our TorchRL recipe (recipes/ppo.py) against a plain PyTorch + gymnasium
 PPO loop with the same hyperparameters.
 
-    cd /work/main && .venv/bin/python -m benchmarks.ppo_speed    # CartPole 3 seeds × 200k, HalfCheetah 1 × 100k (~8 min)
+    .venv/bin/python -m benchmarks.ppo_speed                    # CartPole 3 seeds × 200k, HalfCheetah 1 × 100k (~8 min)
     .venv/bin/python -m benchmarks.ppo_speed --envs cartpole --seeds 5            # CartPole only, 5 seeds
     .venv/bin/python -m benchmarks.ppo_speed --envs halfcheetah --halfcheetah-frames 200192   # (not 200000: --help)
     .venv/bin/python -m benchmarks.ppo_speed --quick             # smoke check, 2 batches per run, ~10 s
@@ -29,10 +29,11 @@ the machine's load hits both alike):
   Adam, fused, π and V param groups); grad-norm clip over all parameters; ε from ``ppo.clip_epsilon`` at the
   frames before each batch. MuJoCo observation normalisation is envs/obs_norm.py's, written again here on
   the same running mean/var (envs/running_stats.py, float64) over each step's true next observations and the
-  first observations of the envs that reset, then clip ±10; with the MuJoCo CPU settings, rewards are divided by the running std of each env's
-  discounted return (updated with the batch's returns first), and the learning rates decay linearly to 0. The evaluation protocol is the
-  recipe's: every ``eval_every`` frames and at the end, the first episode of each of ``eval_episodes`` separate
-  envs, deterministic (argmax / Gaussian mean), observations normalised by the training statistics, frozen.
+  first observations of the envs that reset, then clip ±10; with the MuJoCo CPU settings, rewards are divided by
+  the running std of each env's discounted return (updated with the batch's returns first), and the learning rates
+  decay linearly to 0. The evaluation protocol is the recipe's: every ``eval_every`` frames and at the end, the
+  first episode of each of ``eval_episodes`` separate envs, deterministic (argmax / Gaussian mean), observations
+  normalised by the training statistics, frozen.
   Not reproduced: ours restarts the training episodes after each checkpoint (for exact resume), and writes
   checkpoints and a plot (their time is in ours' wall time and shown in the split).
 

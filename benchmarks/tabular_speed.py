@@ -305,7 +305,8 @@ def experiments(quick: bool) -> list[dict]:
              ours=lambda seed: ours_td("q_learning", td_b, seed)),
         dict(name="Table 5.4 n-step SARSA", short="5.4 n-step SARSA", keys=list(N_STEPS), check_keys=list(N_STEPS),
              desc=f"n = {'/'.join(map(str, N_STEPS))}, {nsu} updates",
-             baseline=lambda env, n: baseline_n_step_sarsa(env, n, nsu), ours=lambda seed: ours_n_step(N_STEPS, nsu, seed)),
+             baseline=lambda env, n: baseline_n_step_sarsa(env, n, nsu),
+             ours=lambda seed: ours_n_step(N_STEPS, nsu, seed)),
     ]
 
 
@@ -352,7 +353,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m benchmarks.tabular_speed", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--baseline-runs", type=int, default=5, metavar="K",
-                   help="runs (of the 100 per budget) the baseline is timed on; its time is scaled by 100/K (default 5)")
+                   help="runs (of the 100 per budget) the baseline is timed on; its time is scaled by 100/K "
+                        "(default 5)")
     p.add_argument("--full", action="store_true", help="time the baseline on all 100 runs (many minutes)")
     p.add_argument("--quick", action="store_true",
                    help=f"smoke check: tiny budgets, baseline on {QUICK_BASELINE_RUNS} runs, < 30 s; "
@@ -410,7 +412,8 @@ def main(argv: list[str] | None = None) -> dict:
                     per_key_s = keys_s
                 log(f"    {side:8s} {NUM_RUNS if side == 'ours' else k:3d} runs: {wall:8.2f} s wall, {cpu:8.2f} s CPU")
         scale = NUM_RUNS / k
-        (bw, bc), (ow, oc) = ((min(w for w, _ in timing[s]), min(c for _, c in timing[s])) for s in ("baseline", "ours"))
+        (bw, bc), (ow, oc) = ((min(w for w, _ in timing[s]), min(c for _, c in timing[s]))
+                              for s in ("baseline", "ours"))
         checks = {str(key): compare(tables["ours"][key], tables["baseline"][key]) for key in e["check_keys"]}
         results.append(dict(
             experiment=e["name"], settings=e["desc"], keys=[str(x) for x in e["keys"]], baseline_runs=k,

@@ -33,7 +33,8 @@ def parse_env_kwargs(pairs: tuple[str, ...] | list[str]) -> dict:
     return out
 
 
-def make_finite_env(name: str, env_kwargs: dict | None = None, *, need_model: bool = True, n_envs: int = 1, seed: int = 0):
+def make_finite_env(name: str, env_kwargs: dict | None = None, *, need_model: bool = True, n_envs: int = 1,
+                    seed: int = 0):
     """A FiniteMDP for ``name``; with ``need_model=False`` a model-free id gives :class:`GymEpisodes`."""
     env_kwargs = env_kwargs or {}
     if name in BOOK_MDPS:
@@ -66,4 +67,5 @@ def check_mdp(mdp: FiniteMDP, option: str = "env", *, mrp: bool | None = None) -
     if mrp is True and not mdp.is_mrp:
         raise ConfigError(option, mdp.name, "this recipe needs a Markov reward process: service-dog-mrp or student-mrp")
     if mrp is False and mdp.is_mrp:
-        raise ConfigError(option, mdp.name, "this recipe needs an MDP with actions, e.g. service-dog, student, FrozenLake-v1")
+        raise ConfigError(option, mdp.name,
+                          "this recipe needs an MDP with actions, e.g. service-dog, student, FrozenLake-v1")

@@ -85,8 +85,8 @@ def is_montezuma(env_id: str) -> bool:
     return "MontezumaRevenge" in env_id
 
 
-def _atari(env_id: str, sticky: float, render: bool, noop_max: int = 30,
-           max_frames: int = ATARI_MAX_FRAMES) -> gym.Env:
+def atari_env(env_id: str, sticky: float, render: bool, noop_max: int = 30,
+              max_frames: int = ATARI_MAX_FRAMES) -> gym.Env:
     """Book preprocessing: 1-30 no-ops at reset, frame skip 4 with a max over the last two frames, 84×84 gray."""
     import ale_py
 
@@ -115,7 +115,7 @@ def check_env_id(env_id: str, **env_kwargs) -> gym.Env:
     """Makes one env to inspect its spaces; an unknown id is a ConfigError naming the option."""
     try:
         if is_atari(env_id):
-            return _atari(env_id, 0.0, False)
+            return atari_env(env_id, 0.0, False)
         return gym.make(gym_id(env_id), **env_kwargs)
     except (gym.error.Error, ModuleNotFoundError, ImportError) as e:
         raise ConfigError("env", env_id, f"not a gymnasium environment here ({type(e).__name__}: {e}); "
@@ -165,7 +165,7 @@ def make_gym_env(env_id: str, *, num_envs: int, seed: int, train: bool = True, s
     emulator frames; Montezuma's Revenge also reports ``rooms_visited``.
     """
     atari = is_atari(env_id)
-    make_one = (lambda: _atari(env_id, sticky_actions, render, noop_max, max_episode_frames)) if atari else (
+    make_one = (lambda: atari_env(env_id, sticky_actions, render, noop_max, max_episode_frames)) if atari else (
         lambda: gym.make(gym_id(env_id), render_mode="rgb_array" if render else None, **(env_kwargs or {})))
     vec = gym.vector.SyncVectorEnv([make_one] * num_envs, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
     info = {}

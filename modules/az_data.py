@@ -25,7 +25,8 @@ def position_buffer(capacity: int, batch_size: int) -> ReplayBuffer:
 
 
 def positions(stones, black_to_play, pi, z) -> TensorDict:
-    """A TensorDict [P] of positions from numpy arrays: stones (P, 8, N, N) int8, black_to_play (P,), π (P, A), z (P,)."""
+    """A TensorDict [P] of positions from numpy arrays: stones (P, 8, N, N) int8, black_to_play (P,), π (P, A),
+    z (P,)."""
     stones = torch.as_tensor(stones, dtype=torch.int8)
     return TensorDict({"stones": stones, "black_to_play": torch.as_tensor(black_to_play, dtype=torch.bool),
                        "pi": torch.as_tensor(pi, dtype=torch.float16), "z": torch.as_tensor(z, dtype=torch.float32)},
@@ -41,7 +42,8 @@ def observation(stones: torch.Tensor, black_to_play: torch.Tensor) -> torch.Tens
 
 
 def dihedral(grid: torch.Tensor, k: int) -> torch.Tensor:
-    """Symmetry k of the 8 of a square board on the last two dims: rotate k mod 4 quarter turns, then mirror if k ≥ 4."""
+    """Symmetry k of the 8 of a square board on the last two dims: rotate k mod 4 quarter turns, then mirror if
+    k ≥ 4."""
     grid = torch.rot90(grid, k % 4, dims=(-2, -1))
     return torch.flip(grid, dims=(-1,)) if k >= 4 else grid
 

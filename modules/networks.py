@@ -49,7 +49,7 @@ class Scale255(nn.Module):
 NATURE_CNN = dict(num_cells=[32, 64, 64], kernel_sizes=[8, 4, 3], strides=[4, 2, 1], activation_class=nn.ReLU)
 
 
-def _kaiming_uniform(module: nn.Module) -> nn.Module:
+def kaiming_uniform(module: nn.Module) -> nn.Module:
     """The book initialises its Atari networks Kaiming-uniform with zero biases."""
     for m in module.modules():
         if isinstance(m, (nn.Conv2d, nn.Linear)):
@@ -66,7 +66,7 @@ def nature_cnn(num_actions: int, in_channels: int = 4) -> nn.Module:
         nn.Linear(3136, 512), nn.ReLU(),
         nn.Linear(512, num_actions),
     )
-    return _kaiming_uniform(net)
+    return kaiming_uniform(net)
 
 
 def dueling_cnn(num_actions: int, in_channels: int = 4) -> nn.Module:
@@ -76,4 +76,4 @@ def dueling_cnn(num_actions: int, in_channels: int = 4) -> nn.Module:
                           mlp_kwargs=dict(num_cells=[512], activation_class=nn.ReLU))
     net = nn.Sequential(Scale255(), net)
     net(torch.zeros(1, in_channels, 84, 84, dtype=torch.uint8))  # materialise its lazy layers
-    return _kaiming_uniform(net)
+    return kaiming_uniform(net)

@@ -25,8 +25,8 @@ def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, te
 
     def act(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
         tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1, pass_after, settle)
-        mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, select=select,
-                    rng=rng)
+        mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet,
+                    select=select, rng=rng)
         tau = mcts.temperature_schedule(game.move_count, opening_moves, temperature)
         return mcts.select_actions(tree, tau, rng)
 

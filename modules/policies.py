@@ -21,7 +21,7 @@ from torch import nn
 from torchrl.modules import MLP, ActorValueOperator, ConvNet, OneHotCategorical, ProbabilisticActor, ValueOperator
 from torchrl.modules.distributions import IndependentNormal
 
-from modules.networks import NATURE_CNN, Scale255, _kaiming_uniform
+from modules.networks import NATURE_CNN, Scale255, kaiming_uniform as _kaiming_uniform
 
 ACTIVATIONS = {"tanh": nn.Tanh, "relu": nn.ReLU}
 

@@ -29,8 +29,9 @@ from recipes.common.on_policy import estimate_advantage as estimate  # A_t by GA
 from recipes.common.on_policy import VALUE_LOSS
 from recipes.common.on_policy import train as train_on_policy
 
-BOOK_CLASSIC = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", rollout_len=64, entropy_coef=0.0,
-                    gae_lambda=1.0, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000, lr_anneal=False)
+BOOK_CLASSIC = dict(num_envs=1, lr=2e-4, value_lr=5e-4, hidden=(64, 64), activation="relu", rollout_len=64,
+                    entropy_coef=0.0, gae_lambda=1.0, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000,
+                    lr_anneal=False)
 # Pong: 30M emulator frames = 7.5M agent steps; life loss is terminal for learning (always, on Atari)
 BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, entropy_coef=0.025, value_coef=0.5, rollout_len=128, gae_lambda=1.0,
                   max_grad_norm=None, total_frames=7_500_000, eval_every=250_000, checkpoint_every=250_000,

@@ -29,7 +29,8 @@ BOOK = dict(num_envs=1, hidden=(64, 64), activation="tanh", lr=2e-4, value_lr=3e
 @dataclass
 class Config(ActorCriticConfig):
     env: str = "InvertedPendulum-v5"
-    """gymnasium id with a continuous (Box) action space: InvertedPendulum-v5, HalfCheetah-v5, Hopper-v5, Walker2d-v5, Ant-v5, Humanoid-v5"""
+    """gymnasium id with a continuous (Box) action space: InvertedPendulum-v5, HalfCheetah-v5, Hopper-v5,
+    Walker2d-v5, Ant-v5, Humanoid-v5"""
     gae_lambda: float = 0.95
     num_envs: int = 8
     rollout_len: int = 32

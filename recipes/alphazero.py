@@ -40,13 +40,13 @@ from tensordict.nn import TensorDictModule
 from envs.board import Go, Gomoku
 from envs.errors import ConfigError
 from modules import mcts
-from modules.az_data import augment, observation, position_buffer
+from modules.az_data import augment, position_buffer
 from modules.az_loss import AlphaZeroLoss
 from modules.az_network import AlphaZeroNet, network_evaluator, read_network
 from modules.minimax import Minimax
 from modules.players import elo_update, mcts_player, play_match, random_player
 from modules.self_play import Resignation
-from recipes.common.config import check_int, check_positive, check_unit, main
+from recipes.common.config import check_int, check_positive, check_unit, main, saved_options
 from recipes.common.device import resolve_device
 from recipes.common.learning import Attributes, LearningConfig, Trainer, gradient_step
 from recipes.common.ray_cluster import ray_session
@@ -260,6 +260,37 @@ def match_scores(cfg: Config, me, opponent, games: int, rng: np.random.Generator
     return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
 
 
+def vs_initial(run_dir: str, games: int = 32, simulations: int = 0, seed: int = 1, *, quiet: bool = False) -> dict:
+    """Did the run in ``run_dir`` learn? Its final network against θ₀, the untrained network of the run's sizes
+    (``make_network`` under the run's seed, a reference that never drifts), and both against a random player, with
+    the run's own search settings: ``games`` games per match, colours alternating, ``simulations`` per move (0: the
+    run's own), ``seed`` for the matches' move choices; on Go with --settle also the final network without it. The
+    scores (a draw ½) by match, the row benchmarks/alphazero_vs_initial.py appends to its results."""
+    cfg = Config(**saved_options(Config, run_dir))
+    torch.manual_seed(cfg.seed)
+    initial = make_network(cfg).eval()
+    final = read_network(run_dir, cfg.board_size).eval()
+    sims = simulations or cfg.num_simulations
+    rng = np.random.default_rng(seed)
+
+    def player(net, settle):
+        return eval_player(dataclasses.replace(cfg, settle=settle), network_evaluator(net), sims)
+
+    matches = [("final vs initial", player(final, cfg.settle), player(initial, cfg.settle)),
+               ("initial vs random", player(initial, cfg.settle), random_player),
+               ("final vs random", player(final, cfg.settle), random_player)]
+    if cfg.env == "go" and cfg.settle:
+        matches.append(("final without --settle vs random", player(final, False), random_player))
+    row = dict(run_dir=str(run_dir), env=cfg.env, board_size=cfg.board_size, games=games, simulations=sims,
+               settle=cfg.settle)
+    for name, me, opponent in matches:
+        t = time.perf_counter()
+        row[name] = float(match_scores(cfg, me, opponent, games, rng).mean())
+        if not quiet:
+            print(f"{name}: {row[name]:.3f} of {games} games ({time.perf_counter() - t:.0f} s)", flush=True)
+    return row
+
+
 class Evaluator:
     """f_θ with search against the previous evaluated network (Elo), a random player, plain MCTS with random
     rollouts (Gomoku larger than 3×3) and perfect play (boards of at most 9 points)."""
@@ -340,8 +371,7 @@ class Evaluator:
         """Games against GNU Go at ``level`` through GTP, refereed under our rules (recipes/gtp_referee.py): the
         win rate, an Elo relative to GNU Go at that level, and the moves either side played that our rules refuse
         (forfeits; there should be none)."""
-        from modules.gtp import EngineClient, GTPClient, GTPEngine, gnugo_command
-        from recipes.gtp_referee import play_game
+        from modules.gtp import EngineClient, GTPClient, GTPEngine, gnugo_command, play_game
 
         cfg = self.cfg
         command = gnugo_command(level, superko=cfg.ko == "positional")
@@ -484,7 +514,8 @@ def _plot_win_rates(tr: Trainer) -> Path | None:
                 label=key.replace("_", " "))
     if "minimax_losses" in tr.eval_extras[-1][1]:
         games = [sum(m[f"minimax_{k}"] for k in ("wins", "draws", "losses")) for _, m in tr.eval_extras]
-        ax.plot([f for f, _ in tr.eval_extras], [1 - m["minimax_losses"] / n for (_, m), n in zip(tr.eval_extras, games)],
+        ax.plot([f for f, _ in tr.eval_extras],
+                [1 - m["minimax_losses"] / n for (_, m), n in zip(tr.eval_extras, games)],
                 marker="s", markersize=3, label="not lost vs perfect play")
     ax.set_ylim(-0.02, 1.02)
     ax.set_xlabel("self-play positions")

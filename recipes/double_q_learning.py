@@ -76,14 +76,16 @@ def train(cfg: Config) -> dict:
             run.log({f"biased/{k}": v[i] for k, v in curves.items()}, step=i + 1)
         line_plot(run.dir / "biased.png", list(range(1, num_episodes + 1)), curves, xlabel="episodes",
                   ylabel=f"fraction of sub-optimal actions from {mdp.state_names[start]}",
-                  title=f"Maximisation bias on {mdp.name} ({cfg.num_runs} runs)", hlines={"optimal (ε-greedy)": optimum})
+                  title=f"Maximisation bias on {mdp.name} ({cfg.num_runs} runs)",
+                  hlines={"optimal (ε-greedy)": optimum})
         early = max(1, num_episodes // 10)
         rows = [[k, max(v), sum(v[:early]) / early, sum(v[-early:]) / early] for k, v in curves.items()]
         run.print(f"Sub-optimal first actions on {mdp.name}, α = {alpha}, ε = {cfg.epsilon}, {cfg.num_runs} runs "
                   f"(optimal ε-greedy: {optimum:.3f}):")
         run.print(format_table(["method", "peak", f"first {early} ep.", f"last {early} ep."], rows, digits=3))
         return run.finish(
-            biased_fraction=curves, optimal_fraction=optimum, peak_biased_fraction={k: max(v) for k, v in curves.items()},
+            biased_fraction=curves, optimal_fraction=optimum,
+            peak_biased_fraction={k: max(v) for k, v in curves.items()},
             q_learning=tabular_results(mdp, Q=tables["Q-learning"]),
             **tabular_results(mdp, Q=tables["Double Q-learning"]),
         )

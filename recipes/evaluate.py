@@ -70,8 +70,9 @@ def main() -> None:
     except ConfigError as e:
         print(f"error: {e}", file=sys.stderr)
         sys.exit(2)
-    print(f"{out['recipe']} ({out['which']} network) at {out['run_dir']}: mean return {out['mean_return']:.1f} over {out['episodes']} "
-          f"episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, seed {out['seed']})"
+    print(f"{out['recipe']} ({out['which']} network) at {out['run_dir']}: mean return {out['mean_return']:.1f} "
+          f"over {out['episodes']} episodes (min {out['min_return']:.1f}, max {out['max_return']:.1f}, "
+          f"seed {out['seed']})"
           + "".join(f", {k.removeprefix('mean_').replace('_', ' ')} {v:.2f}" for k, v in out.items()
                     if k.startswith("mean_") and k != "mean_return"))
     if "video" in out:

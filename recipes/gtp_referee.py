@@ -12,7 +12,7 @@ whose winner an engine disputes is flagged (GNU Go judges dead stones where Trom
 stands: run it with --capture-all-dead, as below, so that it clears dead stones before it passes).
 Every game's SGF and a summary.json go to --out-dir. GNU Go comes from Debian's ``gnugo`` package (the README's
 setup installs it); it lives in /usr/games, which need not be on PATH.
-"""
+"""  # noqa: E501 (the GNU Go command line above, kept whole to be copied)
 
 from __future__ import annotations
 
@@ -80,58 +80,8 @@ def engine_command(text: str) -> list[str]:
     return words
 
 
-def play_game(black, white, size: int, komi: float, ko: str, max_moves: int) -> dict:
-    """One game between two started GTPClients; returns the record (result, moves, reason, SGF text)."""
-    from envs.board import BLACK, Go
-    from envs.board.go import score_string
-    from modules.gtp import GTPError
-
-    game = Go(1, size, komi=komi, ko=ko, max_moves=max_moves)
-    clients = {BLACK: black, -BLACK: white}
-    letter = {BLACK: "b", -BLACK: "w"}
-    for c in (black, white):
-        c.send(f"boardsize {size}")
-        c.send("clear_board")
-        c.send(f"komi {komi:g}")
-    result, reason = None, "two passes"
-    while not game.done[0]:
-        colour = int(game.to_play[0])
-        mover, other = clients[colour], clients[-colour]
-        reply = mover.send(f"genmove {letter[colour]}").strip().lower()
-        if reply == "resign":
-            result, reason = f"{'W' if colour == BLACK else 'B'}+R", f"{mover.name} resigned"
-            break
-        try:
-            action = game.gtp_to_action(reply)
-            if not game.legal_mask()[0, action]:
-                raise ValueError("illegal under our rules")
-        except ValueError as e:
-            result, reason = f"{'W' if colour == BLACK else 'B'}+F", f"{mover.name} played {reply!r}: {e}"
-            break
-        game.step([action], check=False)
-        try:
-            other.send(f"play {letter[colour]} {reply}")
-        except GTPError as e:
-            result, reason = "Void", f"rules disagree: {e}"
-            break
-    if result is None and game.move_count[0] >= game.max_moves and game.passes[0] < 2:
-        reason = f"move limit {game.max_moves}"
-    engine_scores, disputed_by = {}, []
-    if result is None:
-        result = score_string(float(game.score()[0]))
-        for c in (black, white):  # what each engine makes of the end position (GNU Go removes dead stones)
-            try:
-                engine_scores[c.name] = c.send("final_score").strip()
-            except GTPError:
-                continue  # final_score is optional in GTP
-            if engine_scores[c.name][:1].upper() != result[:1]:
-                disputed_by.append(c.name)
-    return {"result": result, "reason": reason, "moves": int(game.move_count[0]), "engine_scores": engine_scores,
-            "disputed_by": disputed_by, "sgf": game.sgf(0, black=black.name, white=white.name, result=result)}
-
-
 def referee(cfg: Config) -> dict:
-    from modules.gtp import GTPClient, GTPError
+    from modules.gtp import GTPClient, GTPError, play_game
 
     cfg.validate()
     out = Path(cfg.out_dir or f"runs/gtp_referee/{time.strftime('%Y%m%d-%H%M%S')}")

@@ -1,7 +1,7 @@
 """Chapter 4: Monte Carlo policy evaluation, first-visit, every-visit or incremental (Tables 4.1-4.2).
 
-    python -m recipes.mc_policy_evaluation                          # random policy, service dog, 2000 episodes × 100 runs
-    python -m recipes.mc_policy_evaluation --method incremental --q # incremental MC for Q_π
+    python -m recipes.mc_policy_evaluation                      # random policy, service dog, 2000 episodes × 100 runs
+    python -m recipes.mc_policy_evaluation --method incremental --q     # incremental MC for Q_π
     python -m recipes.mc_policy_evaluation --env Blackjack-v1 --gamma 1 --num-episodes 10000
 
 Expected (book ch 4, γ = 0.9, mean of 100 runs): first-visit room1 -2.68, room2 -1.86, room3 3.13, outside -3.35

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import torch
-
 from modules.returns import discounted_returns
 from modules.tabular import dp
 from recipes.common.config import check_unit, main

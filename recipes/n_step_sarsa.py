@@ -56,7 +56,8 @@ def train(cfg: Config) -> dict:
         b = str(max(cfg.num_updates))
         states = [s for s in range(mdp.num_states) if not mdp.terminal[s]][:8]
         line_plot(run.dir / "values.png", list(cfg.n),
-                  {mdp.state_names[s]: [results[str(n)][b]["values"][mdp.state_names[s]] for n in cfg.n] for s in states},
+                  {mdp.state_names[s]: [results[str(n)][b]["values"][mdp.state_names[s]] for n in cfg.n]
+                   for s in states},
                   xlabel="n", ylabel=f"V(s) after {b} updates", title=f"n-step SARSA on {mdp.name}",
                   hlines={f"V*({mdp.state_names[s]})": float(V_star[s]) for s in states})
         return run.finish(per_n=results, **results[str(max(cfg.n))][b])

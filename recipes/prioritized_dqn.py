@@ -50,8 +50,9 @@ def make_buffer(cfg: Config, run_dir):
         return FrameStackReplay(cfg.buffer_size, cfg.num_envs, batch_size=cfg.batch_size, prioritized=True,
                                 alpha=cfg.alpha, beta=cfg.beta_start,
                                 scratch_dir=run_dir / "replay" if cfg.buffer_storage == "memmap" else None)
-    return TensorDictPrioritizedReplayBuffer(alpha=cfg.alpha, beta=cfg.beta_start, storage=dqn.replay_storage(cfg, run_dir),
-                                             batch_size=cfg.batch_size, priority_key="td_error")
+    return TensorDictPrioritizedReplayBuffer(alpha=cfg.alpha, beta=cfg.beta_start,
+                                             storage=dqn.replay_storage(cfg, run_dir), batch_size=cfg.batch_size,
+                                             priority_key="td_error")
 
 
 def draw_minibatches(buffer, batch_size: int, k: int):

@@ -75,7 +75,8 @@ class TabularConfig(RunConfig):
     """Options of every Part I recipe: a finite environment and a discount."""
 
     env: str = "service-dog"
-    """environment: service-dog, service-dog-mrp, student, student-mrp, casino, max-bias, or a gymnasium toy-text id (FrozenLake-v1, CliffWalking-v1, Taxi-v4, Blackjack-v1)"""
+    """environment: service-dog, service-dog-mrp, student, student-mrp, casino, max-bias, or a gymnasium toy-text id
+    (FrozenLake-v1, CliffWalking-v1, Taxi-v4, Blackjack-v1)"""
     env_kwargs: tuple[str, ...] = ()
     """keyword arguments for a gymnasium environment as key=value, e.g. --env-kwargs map_name=8x8 is_slippery=false"""
     gamma: float = 0.9

@@ -32,7 +32,8 @@ def check_device(cfg) -> None:
     if cfg.device not in get_args(Device):
         raise ConfigError("device", cfg.device, f"must be one of {', '.join(get_args(Device))}")
     if cfg.device == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("device", cfg.device, "no CUDA device here (torch.cuda.is_available() is False); use auto or cpu")
+        raise ConfigError("device", cfg.device,
+                          "no CUDA device here (torch.cuda.is_available() is False); use auto or cpu")
 
 
 def to_device(td, device: torch.device):

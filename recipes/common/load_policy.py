@@ -5,6 +5,8 @@
 
 Works for every deep recipe whose train() tracks ``policy`` (the dqn family, linear_q, the policy gradients).
 The evaluation env comes with the training observation statistics when the run normalised observations.
+The recipe is found by the name config.json gives, and its family's builders through its Config's classes
+(``q_learning_family``), so this module, a layer below the recipes, imports none of them.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
+import sys
 from pathlib import Path
 
 from envs.errors import ConfigError
@@ -45,16 +48,16 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
     except CheckpointError as e:
         raise ConfigError("run_dir", str(run_dir), str(e)) from None
     if "policy" not in state:
-        raise ConfigError("run_dir", str(run_dir), f"its checkpoint holds no policy (load_policy rebuilds the dqn family, linear_q and "
-                          "the policy-gradient recipes)")
+        raise ConfigError("run_dir", str(run_dir), "its checkpoint holds no policy (load_policy rebuilds the dqn "
+                          "family, linear_q and the policy-gradient recipes)")
 
-    from recipes import dqn
     from recipes.common import on_policy
 
-    if isinstance(cfg, dqn.Config):
-        env = dqn.make_env(cfg, train=False)
-        make_network = getattr(mod, "make_network", dqn.make_network)  # a variant's own Q-network, if it has one
-        policy = dqn.make_actor(cfg, env, require_discrete(cfg.env, recipe), make_network)
+    family = q_learning_family(cfg)
+    if family is not None:
+        env = family.make_env(cfg, train=False)
+        make_network = getattr(mod, "make_network", family.make_network)  # a variant's own Q-network, if it has one
+        policy = family.make_actor(cfg, env, require_discrete(cfg.env, recipe), make_network)
     else:
         env = getattr(mod, "make_env", on_policy.make_env)(cfg, train=False)  # (PPO+RND: its Atari episode rules)
         policy, _ = getattr(mod, "make_networks", on_policy.make_networks)(cfg, env)
@@ -63,6 +66,19 @@ def load_policy(run_dir: str | Path, which: str = "last", *, episodes: int | Non
             norm.load_state_dict(state["obs_norm"])
     policy.load_state_dict(state["policy"])
     policy.eval()
-    if isinstance(cfg, dqn.Config):  # act as the run's evaluations did (--eval-epsilon, --eval-sample)
-        return dqn.make_eval_policy(cfg, policy, env), env, cfg
+    if family is not None:  # act as the run's evaluations did (--eval-epsilon, --eval-sample)
+        return family.make_eval_policy(cfg, policy, env), env, cfg
     return on_policy.make_eval_policy(cfg, policy), env, cfg
+
+
+def q_learning_family(cfg):
+    """The module that builds a Q-learning run's actor (``make_env``, ``make_network``, ``make_actor``,
+    ``make_eval_policy``): the first module, along the MRO of the run's Config, that defines ``make_actor``.
+    recipes.dqn for dqn and every recipe whose Config derives from dqn.Config (double_dqn, dueling_dqn,
+    prioritized_dqn, linear_q); None for the policy-gradient recipes (built by recipes.common.on_policy).
+    Those modules are loaded already, since the Config's classes come from them."""
+    for cls in type(cfg).__mro__:
+        module = sys.modules.get(cls.__module__)
+        if module is not None and callable(getattr(module, "make_actor", None)):
+            return module
+    return None

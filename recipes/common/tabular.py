@@ -68,7 +68,8 @@ class TDControlConfig(SamplingConfig):
 
 def build_env(cfg, *, mrp: bool | None = False, need_model: bool = True, n_envs: int = 1):
     """The environment of ``cfg.env``; ConfigError for unknown names or an unsuitable kind."""
-    env = make_finite_env(cfg.env, parse_env_kwargs(cfg.env_kwargs), need_model=need_model, n_envs=n_envs, seed=cfg.seed)
+    env = make_finite_env(cfg.env, parse_env_kwargs(cfg.env_kwargs), need_model=need_model, n_envs=n_envs,
+                          seed=cfg.seed)
     if isinstance(env, FiniteMDP):
         check_mdp(env, mrp=mrp)
     return env

@@ -117,7 +117,6 @@ def test_plain_gae_loss_and_gradients_equal_the_recipe_on_one_batch(env_id):
     from torchrl.collectors import Collector
 
     from modules.policies import make_actor_critic
-    from recipes.common import on_policy
 
     torch.manual_seed(0)
     cfg = ppo_speed.recipe_config(env_id, total_frames=100_352)

@@ -294,7 +294,8 @@ NAMES = {
     "casino": (["center_hall", "left", "right", "end"], ["go_left", "go_right", *[f"play_{c}" for c in "abcdefghijk"]],
                "center_hall", ["end"]),
     "max-bias": (["a", "b", "end"], ["go_left", "go_right", *[f"play_{c}" for c in "abcdefghijk"]], "a", ["end"]),
-    "student-mrp": (["class1", "class2", "class3", "pub", "passed", "facebook", "sleep"], ["next"], "class1", ["sleep"]),
+    "student-mrp": (["class1", "class2", "class3", "pub", "passed", "facebook", "sleep"], ["next"], "class1",
+                    ["sleep"]),
     "service-dog-mrp": (["room1", "room2", "room3", "outside", "found_item", "end"], ["next"], "room1", ["end"]),
 }
 

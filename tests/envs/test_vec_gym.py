@@ -6,8 +6,8 @@ import torch
 from torchrl.envs import Compose, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
-from benchmarks.overhead import gymwrapper_env, same_step_vec
 from envs.gym_envs import env_transforms, forget_last_step, make_gym_env
+from envs.gymwrapper_env import gymwrapper_env, same_step_vec
 from envs.vec_gym import VecGymEnv
 
 KEYS = ("observation", "reward", "done", "terminated", "truncated", "episode_reward")

@@ -9,13 +9,11 @@ import signal
 import subprocess
 import time
 
-import numpy as np
 import pytest
 import torch
 
 pytest.importorskip("ray")
 
-from benchmarks import alphazero_vs_initial  # noqa: E402
 from envs.errors import ConfigError  # noqa: E402
 from modules.az_network import AlphaZeroNet  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
@@ -46,8 +44,7 @@ def test_a_tic_tac_toe_run_writes_what_every_recipe_writes(local_ray, tmp_path):
     assert len(s["actors"]) == 2 and s["actor_restarts"] == 0 and all(a["positions"] > 0 for a in s["actors"])
     assert json.loads((run / "summary.json").read_text())["games"] == s["games"]
     # the run directory is what benchmarks/alphazero_vs_initial.py reads: final network against θ₀ and random
-    row = alphazero_vs_initial.main([str(run), "--games", "4", "--simulations", "8",
-                                     "--out", str(tmp_path / "o.jsonl")])
+    row = alphazero.vs_initial(str(run), games=4, simulations=8)
     assert {"final vs initial", "initial vs random", "final vs random"} <= set(row)
     assert all(0.0 <= row[k] <= 1.0 for k in ("final vs initial", "initial vs random", "final vs random"))
 

@@ -72,7 +72,8 @@ def test_gtp_engine_with_settle_passes_rather_than_fill_its_own_eyes():
     # 3×3: black owns the board but its four corner eyes; the only legal moves fill them
     script = "boardsize 3\nclear_board\n" + "".join(f"play b {v}\n" for v in ("A2", "B2", "C2", "B1", "B3"))
     script += "genmove b\nquit\n"
-    settled = responses(run(["recipes.alphazero_gtp", "--num-simulations", "16", "--settle", "on"], input=script).stdout)
+    settled = responses(run(["recipes.alphazero_gtp", "--num-simulations", "16", "--settle", "on"],
+                            input=script).stdout)
     plain = responses(run(["recipes.alphazero_gtp", "--num-simulations", "16"], input=script).stdout)
     assert settled[-2] == "= pass"
     assert plain[-2] in {"= A1", "= C1", "= A3", "= C3"}  # without the rule: an eye filled

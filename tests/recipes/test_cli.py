@@ -57,7 +57,8 @@ BAD = [
 
 @pytest.mark.parametrize("recipe, argv, option", BAD, ids=[f"{r}{' '.join(a)}" for r, a, _ in BAD])
 def test_bad_input_is_one_line_exit_2_naming_the_option(recipe, argv, option, monkeypatch, capsys, tmp_path):
-    code, out, err = run_main(recipe, [*argv, "--run-dir", str(tmp_path / "r"), "--logger", "none"], monkeypatch, capsys)
+    code, out, err = run_main(recipe, [*argv, "--run-dir", str(tmp_path / "r"), "--logger", "none"], monkeypatch,
+                              capsys)
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], err
@@ -80,7 +81,8 @@ TINY = {  # a few seconds at most each: the CLI path of every recipe, end to end
 @pytest.mark.parametrize("recipe", RECIPES)
 def test_every_recipe_runs_from_the_cli(recipe, monkeypatch, capsys, tmp_path):
     run_dir = tmp_path / "r"
-    code, out, err = run_main(recipe, [*TINY[recipe], "--run-dir", str(run_dir), "--logger", "csv"], monkeypatch, capsys)
+    code, out, err = run_main(recipe, [*TINY[recipe], "--run-dir", str(run_dir), "--logger", "csv"], monkeypatch,
+                              capsys)
     assert code == 0, err
     summary = json.loads((run_dir / "summary.json").read_text())
     assert summary["recipe"] == recipe and summary["env"] == json.loads((run_dir / "config.json").read_text())["env"]

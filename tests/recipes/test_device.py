@@ -69,8 +69,8 @@ def test_ppo_rnd_trains_on_the_gpu(quiet):
 
 @needs_cuda
 def test_distributed_ppo_learner_on_the_gpu_actors_on_cpus(local_ray, tmp_path):
-    s = on_the_gpu(distributed_ppo.train, distributed_ppo.Config(num_actors=2, envs_per_actor=2, rollout_len=32, total_frames=512,
-                                                     eval_every=256, eval_episodes=2, hidden=(16, 16),
+    s = on_the_gpu(distributed_ppo.train, distributed_ppo.Config(num_actors=2, envs_per_actor=2, rollout_len=32,
+                                                     total_frames=512, eval_every=256, eval_episodes=2, hidden=(16, 16),
                                                      device="cuda", run_dir=str(tmp_path / "run"), logger="none",
                                                      quiet=True))
     assert s["frames"] == 512 and s["actor_restarts"] == 0

@@ -2,7 +2,7 @@
 
 What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 deterministic episodes of the
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
-InvertedPendulum-v5 900; benchmarks/final_returns.py: threshold). Each run is the default
+InvertedPendulum-v5 900; recipes/common/solved.py: threshold). Each run is the default
 run of its seed, so on the machine that measured the table below (the one CI runs on) it gives the final
 evaluation measured for that seed, bit for bit. Another CPU may round differently and end elsewhere: the
 2026-12-16 machine, for one, ended REINFORCE seed 1 at 500 where this one ends it at 470.4.
@@ -16,7 +16,7 @@ import importlib
 
 import pytest
 
-from benchmarks.final_returns import threshold
+from recipes.common.solved import threshold
 
 # (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
 CASES = {

@@ -60,8 +60,9 @@ def test_policy_and_value_iteration_agree_on_toy_text(tmp_path):
 
 
 def test_deterministic_frozenlake_8x8_by_env_kwargs(quiet):
-    s = value_iteration.train(value_iteration.Config(env="FrozenLake-v1", env_kwargs=("map_name=8x8", "is_slippery=false"),
-                                                     gamma=0.9, **quiet))
+    s = value_iteration.train(value_iteration.Config(env="FrozenLake-v1",
+                                                     env_kwargs=("map_name=8x8", "is_slippery=false"), gamma=0.9,
+                                                     **quiet))
     assert s["values"]["0"] == pytest.approx(0.9 ** 13, abs=1e-4)  # the shortest path takes 14 steps
 
 
@@ -83,7 +84,8 @@ def test_mc_control_learns_pi_star(quiet):
     s = mc_control.train(mc_control.Config(num_episodes=(10, 1000), **quiet))
     # measured max |V − V*| over the rooms, 5 seeds: 0.057; outside is rarely visited under GLIE (book: same)
     assert close(s["values"], {k: V_STAR[k] for k in ("room1", "room2", "room3")}, 0.15)
-    assert {k: s["policy"][k] for k in ("room1", "room2", "room3")} == {k: PI_STAR[k] for k in ("room1", "room2", "room3")}
+    rooms = ("room1", "room2", "room3")
+    assert {k: s["policy"][k] for k in rooms} == {k: PI_STAR[k] for k in rooms}
     assert set(s["per_budget"]) == {"10", "1000"}
     assert s["per_budget"]["10"]["values"]["room1"] < s["values"]["room1"]
 

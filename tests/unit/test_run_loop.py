@@ -136,7 +136,8 @@ def test_resume_with_the_run_directory_alone_restores_its_options(tmp_path, monk
 # --- load_policy -------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("recipe, options", [
     ("dueling_dqn", dict(total_frames=256, frames_per_batch=64, num_envs=4, learning_starts=64, hidden=(16,))),
-    ("dqn", dict(total_frames=256, frames_per_batch=64, num_envs=4, learning_starts=64, hidden=(16,), eval_epsilon=0.5)),
+    ("dqn", dict(total_frames=256, frames_per_batch=64, num_envs=4, learning_starts=64, hidden=(16,),
+                 eval_epsilon=0.5)),
     ("ppo", dict(env="InvertedPendulum-v5", total_frames=256, num_envs=2, rollout_len=64)),
 ])
 def test_load_policy_rebuilds_the_network_that_was_evaluated(recipe, options, tmp_path):

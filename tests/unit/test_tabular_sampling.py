@@ -76,8 +76,10 @@ def test_one_q_learning_update_by_hand():
 def test_td_methods_converge_on_a_chain(algo):
     mdp, gamma = chain(), 0.5
     runs = td.Runs(mdp, torch.full((4,), 3000), eps_start=0.0, eps_end=0.0, generator=g())
-    fns = {"q": lambda: td.q_learning(mdp, gamma, 0.05, runs), "double_q": lambda: td.q_learning(mdp, gamma, 0.05, runs, double=True),
-           "sarsa": lambda: td.sarsa(mdp, gamma, 0.05, runs), "n_step_2": lambda: td.n_step_sarsa(mdp, gamma, 0.05, 2, runs),
+    fns = {"q": lambda: td.q_learning(mdp, gamma, 0.05, runs),
+           "double_q": lambda: td.q_learning(mdp, gamma, 0.05, runs, double=True),
+           "sarsa": lambda: td.sarsa(mdp, gamma, 0.05, runs),
+           "n_step_2": lambda: td.n_step_sarsa(mdp, gamma, 0.05, 2, runs),
            "n_step_3": lambda: td.n_step_sarsa(mdp, gamma, 0.05, 3, runs),
            "td0": lambda: td.td0_evaluation(mdp, mdp.random_policy(), gamma, 0.05, runs).unsqueeze(-1),
            "n_step_td_2": lambda: td.n_step_td(mdp, mdp.random_policy(), gamma, 0.05, 2, runs).unsqueeze(-1)}
