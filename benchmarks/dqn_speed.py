@@ -399,22 +399,22 @@ def time_alternating(fns: dict[str, Callable], calls: int, repeats: int) -> dict
 
 def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     """Our components, made as dqn.train makes them; seconds per call."""
-    from tensordict.nn import TensorDictSequential
     from torchrl.envs.utils import ExplorationType, set_exploration_type
-    from torchrl.modules import EGreedyModule, QValueActor
+    from torchrl.modules import EGreedyModule
     from torchrl.objectives import HardUpdate
 
     from envs.gym_envs import make_gym_env
+    from modules.policies import epsilon_greedy, q_value_actor
     from recipes.common.collector_source import CollectorSource
 
     torch.manual_seed(0)
     env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=0)
     num_actions = env.action_spec.shape[-1]
     q_net = dqn.make_network(cfg, env, num_actions)
-    actor = QValueActor(q_net, in_keys=["observation"], spec=env.action_spec)
+    actor = q_value_actor(q_net, env.action_spec)
     explore = EGreedyModule(env.action_spec, eps_init=float(cfg.epsilon_start), eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
-    policy = TensorDictSequential(actor, explore)
+    policy = epsilon_greedy(actor, explore)
     loss_module = dqn.make_loss(cfg, actor)
     loss_module.make_value_estimator(gamma=cfg.gamma)
     # as dqn.train: TorchRL's HardUpdate copies every interval + 1 steps
@@ -437,6 +437,7 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     with torch.no_grad(), set_exploration_type(ExplorationType.RANDOM):
         res["policy_forward"] = time_per_call(lambda: policy(obs_td.clone(False)), n(300), repeats)
     collector = CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=0)  # as dqn.train's
+    collector.use_fast_path(collector.fast_path_why_not() is None)  # (as --fast-path auto decides)
     batch = recipe_keys(collector.next(), "observation")
     res["collect_per_frame"] = time_per_call(collector.next, n(6), repeats) / cfg.frames_per_batch
     flat = batch.reshape(-1)
@@ -497,9 +498,10 @@ def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
     res["epsilon_closed_form_batch"] = time_per_call(
         lambda: explore.eps.fill_(max(cfg.epsilon_end, float(explore.eps) - 1e-4)), n(100), repeats)
     big = make_gym_env(cfg.env, num_envs=4 * cfg.num_envs, seed=0)
-    big_collector = CollectorSource(big, TensorDictSequential(
-        QValueActor(q_net, in_keys=["observation"], spec=big.action_spec),
+    big_collector = CollectorSource(big, epsilon_greedy(
+        q_value_actor(q_net, big.action_spec),
         EGreedyModule(big.action_spec, eps_init=0.5, eps_end=0.5)), frames_per_batch=cfg.frames_per_batch, seed=0)
+    big_collector.use_fast_path(big_collector.fast_path_why_not() is None)
     big_collector.next()
     res["collect_per_frame_4x_envs"] = time_per_call(big_collector.next, n(6), repeats) / cfg.frames_per_batch
     big_collector.close()

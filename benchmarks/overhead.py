@@ -6,7 +6,8 @@
   (``envs.gym_envs.tensor_transition``);
 * policy call: the PPO recipe's ProbabilisticActor on one batch of observations, sampling: called on a
   TensorDict with ``torch.distributions`` argument checks on (before) and off (``configure_process``), and
-  ``modules/tensor_act.sampling_act`` on the tensors (now: what CollectorSource's tensor loop calls);
+  its tensor form's ``sample`` on the tensors (modules/tensor_form.py; now: what CollectorSource's fast path
+  calls);
 * PPO gradient step (loss, backward, gradient clip, Adam) on the recipe's minibatches: TorchRL's ``ClipPPOLoss``
   (before) and ``modules/pg_losses.LeanClipPPOLoss``, its networks called through the TensorDict modules and on
   the minibatch's tensors (now);
@@ -14,7 +15,7 @@
   (before) and ``modules/dqn_loss.LeanDQNLoss`` (now);
 * evaluation: one ``collector_source.evaluate`` of 10 episodes with the PPO policy, acting deterministically,
   through TorchRL env steps and the TensorDict policy call (before), and through ``envs.gym_envs.tensor_step``
-  with the policy acting on tensors (``modules/tensor_act.deterministic_act``, now); both play the same episodes
+  with the policy acting through its tensor form (``act``, now); both play the same episodes
   (evaluation k is seeded by k), so ms per evaluation compare like ms per step.
 
     python -m benchmarks.overhead                         # CartPole-v1, 8 envs, 5 interleaved rounds
@@ -34,25 +35,26 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import torch
-from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
-from torchrl.modules import OneHotCategorical, ProbabilisticActor
+from torchrl.modules import OneHotCategorical
 from torchrl.objectives import HardUpdate
 
 from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
 from envs.gym_envs import gym_id, make_gym_env, vector_env
 from envs.gymwrapper_env import gymwrapper_env, same_step_vec
-from modules.tensor_act import deterministic_act, sampling_act
+from modules.policies import probabilistic_actor
+from modules.tensor_form import tensor_form
 from recipes import dqn, ppo
-from recipes.common.collector_source import CollectorSource, evaluate
+from recipes.common.collector_source import CollectorSource, evaluate, evaluation_why_not
 from recipes.common.config import configure_process
 from recipes.common.learning import gradient_step
 from recipes.common.on_policy import make_networks, make_optimizer
 
-FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "modules/pg_losses.py", "modules/dqn_loss.py", "modules/tensor_act.py",
-         "recipes/common/config.py", "recipes/common/collector_source.py", "benchmarks/overhead.py",
+FILES = ("envs/vec_gym.py", "envs/gym_envs.py", "envs/torchrl_private.py", "modules/pg_losses.py",
+         "modules/dqn_loss.py", "modules/tensor_form.py", "modules/policies.py", "recipes/common/config.py",
+         "recipes/common/collector_source.py", "recipes/common/fast_path.py", "benchmarks/overhead.py",
          "envs/gymwrapper_env.py")
 
 
@@ -108,9 +110,11 @@ def collector_step(env, actor):
 
 
 def source_step(env, actor):
-    """The same through the recipes' CollectorSource, whose loop runs on tensors (``_rollout_on_tensors``)."""
+    """The same through the recipes' CollectorSource on its fast path (the loop on tensors)."""
     source = CollectorSource(env, actor, frames_per_batch=env.batch_size[0] * 64, seed=0)
-    assert source._transition is not None, "the env is not one tensor_transition knows"
+    why_not = source.fast_path_why_not()
+    assert why_not is None, why_not
+    source.use_fast_path(True)
     source.next()
 
     def step(i):
@@ -121,8 +125,8 @@ def source_step(env, actor):
 
 def policy_call(actor, obs, validate: bool, tensors: bool = False):
     td = obs.select("observation")
-    if tensors:  # what CollectorSource's tensor loop calls: modules/tensor_act.sampling_act
-        act, x = sampling_act(actor), td["observation"]
+    if tensors:  # what CollectorSource's fast path calls: the policy's tensor form
+        act, x = tensor_form(actor).sample, td["observation"]
 
         def call_on_tensors(_):
             torch.distributions.Distribution.set_default_validate_args(validate)
@@ -142,8 +146,8 @@ def ppo_gradient_step(cfg: ppo.Config, env, impl: str, minibatches: list, tensor
     torch.manual_seed(0)
     actor, critic = make_networks(cfg, env, critic=True)
     loss = ppo.make_loss(ppo.Config(env=cfg.env, loss_impl=impl), actor, critic)
-    if not tensors:  # LeanClipPPOLoss calling π_θ and V_w through the TensorDict modules
-        loss._on_tensors = lambda: None
+    if impl == "lean":  # tensors=False: LeanClipPPOLoss calling π_θ and V_w through the TensorDict modules
+        loss.use_fast_path(tensors)
     optim = make_optimizer(cfg, loss, actor, critic)
     params = [p for group in optim.param_groups for p in group["params"]]
 
@@ -202,18 +206,17 @@ class Balancing(nn.Module):
 
 
 def evaluation(env, actor, tensors: bool):
-    """One evaluation of env's episodes (seeded by the call's index): through tensor_step with the policy on
-    tensors (deterministic_act), or (tensors=False) TorchRL's env steps and the TensorDict policy call. On CartPole
-    the policy is the recipe's, shaped as the recipe builds it, its network wrapped in ``Balancing``."""
+    """One evaluation of env's episodes (seeded by the call's index): through tensor_step with the policy's tensor
+    form, or (tensors=False) TorchRL's env steps and the TensorDict policy call. On CartPole the policy is the
+    recipe's, built as the recipe builds it, its network wrapped in ``Balancing``."""
     space = vector_env(env).single_action_space
     if isinstance(space, gym.spaces.Discrete) and env.observation_spec["observation"].shape[-1] == 4:
-        net = TensorDictModule(Balancing(actor.module[0].module), in_keys=["observation"], out_keys=["logits"])
-        actor = ProbabilisticActor(net, in_keys=["logits"], distribution_class=OneHotCategorical,
-                                   spec=env.action_spec, return_log_prob=True)
-    assert not tensors or deterministic_act(actor) is not None, "the policy would not act on tensors"
+        actor = probabilistic_actor(env, Balancing(tensor_form(actor).net), "observation", ["logits"],
+                                    OneHotCategorical)
+    assert not tensors or evaluation_why_not(actor, env) is None, "the policy would not act on tensors"
 
     def call(i):
-        evaluate(actor, env, env.batch_size[0], seed=i, on_tensors=tensors)
+        evaluate(actor, env, env.batch_size[0], seed=i, fast=tensors)
     return call
 
 
@@ -253,7 +256,7 @@ def main(argv=None) -> dict:
         "policy call (sampling)": {
             "before: TensorDict call, argument checks on": policy_call(actor, obs, True),
             "(TensorDict call, argument checks off)": policy_call(actor, obs, False),
-            "now: sampling_act on tensors, argument checks off": policy_call(actor, obs, False, tensors=True),
+            "now: the tensor form's sample, argument checks off": policy_call(actor, obs, False, tensors=True),
         },
         f"PPO gradient step ({minibatches[0].numel()}-frame minibatch)": {
             "before: ClipPPOLoss": ppo_gradient_step(cfg, now_env, "torchrl", minibatches),
@@ -264,7 +267,7 @@ def main(argv=None) -> dict:
     }
     eval_env = lambda: make_gym_env(env_id, num_envs=10, seed=3, train=False)  # noqa: E731
     evals = {"before: TorchRL env steps": evaluation(eval_env(), actor, False),
-             "now: tensor_step + deterministic_act": evaluation(eval_env(), actor, True)}
+             "now: tensor_step + the tensor form's act": evaluation(eval_env(), actor, True)}
     groups["evaluation (10 episodes, ms per evaluation)"] = evals
     if discrete:
         replay = dqn_minibatches(make_gym_env(env_id, num_envs=n, seed=2))

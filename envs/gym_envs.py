@@ -1,7 +1,7 @@
 """Gymnasium environments for the deep recipes, as batched TorchRL envs.
 
     env = make_gym_env("CartPole-v1", num_envs=8, seed=0)                 # batch [8]
-    env = make_gym_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training form
+    env = make_gym_env("ALE/Pong-v5", num_envs=4, seed=0)                 # the book's Atari preprocessing, training
     env = make_gym_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
 
 Every env is a gymnasium sync vector env inside one TorchRL env (``envs/vec_gym.VecGymEnv``: GymWrapper's data
@@ -26,6 +26,7 @@ from torchrl.envs.utils import check_env_specs
 import envs.deep_sea  # noqa: F401  (registers DeepSea-v0)
 from envs.obs_norm import RunningObsNorm
 from envs.errors import ConfigError
+from envs.torchrl_private import transform_entry
 from envs.vec_gym import VecGymEnv
 
 ATARI_FRAME_SKIP = 4  # one agent step = 4 emulator frames
@@ -107,8 +108,11 @@ class ClipAction(Transform):
         self.register_buffer("low", low)
         self.register_buffer("high", high)
 
-    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:
+    def clip(self, action: torch.Tensor) -> torch.Tensor:
         return torch.maximum(torch.minimum(action, self.high), self.low)
+
+    def _inv_apply_transform(self, action: torch.Tensor) -> torch.Tensor:  # (TorchRL's extension point)
+        return self.clip(action)
 
 
 def check_env_id(env_id: str, **env_kwargs) -> gym.Env:
@@ -211,12 +215,15 @@ def env_transforms(base, *, atari: bool, train: bool = True, obs_norm: bool = Fa
 
 def _tensor_transforms(env, *, train: bool):
     """(base VecGymEnv, obs transforms in order, action functions last to first) of a ``make_gym_env`` env whose
-    transforms the tensor steps below know, or None: exactly one RewardSum, DoubleToFloat on the observation,
-    RunningObsNorm (frozen and gathering nothing unless ``train``), ClipAction; exact types, as a subclass may do
-    more, and no info entries."""
+    transforms the tensor steps below know, or the reason (a sentence) why not: exactly one RewardSum,
+    DoubleToFloat on the observation, RunningObsNorm (frozen and gathering nothing unless ``train``), ClipAction;
+    exact types, as a subclass may do more, and no info entries. These are this project's own env and transforms,
+    built by make_gym_env."""
     base = getattr(env, "base_env", None)
-    if not isinstance(base, VecGymEnv) or base._info or not isinstance(env.transform, Compose):
-        return None
+    if not isinstance(base, VecGymEnv) or not isinstance(env.transform, Compose):
+        return "the env was not built by envs.gym_envs.make_gym_env"
+    if base.info_keys:
+        return f"the env reports info entries ({', '.join(base.info_keys)}), which the tensor step does not carry"
     on_obs, on_action, sums = [], [], 0
     for t in env.transform.transforms:
         if type(t) is RewardSum and list(t.in_keys) == ["reward"] and list(t.out_keys) == ["episode_reward"]:
@@ -226,15 +233,21 @@ def _tensor_transforms(env, *, train: bool):
         elif type(t) is RunningObsNorm and t.key == "observation" and (train or (t.frozen and t.seen is None)):
             on_obs.append(t)
         elif type(t) is ClipAction:
-            on_action.insert(0, t._inv_apply_transform)  # inverse transforms run last to first
+            on_action.insert(0, t.clip)  # inverse transforms run last to first
         else:
-            return None
-    return (base, on_obs, on_action) if sums == 1 else None
+            return f"the env has a transform the tensor step does not know ({type(t).__name__})"
+    return (base, on_obs, on_action) if sums == 1 else "the env does not sum its return with one RewardSum"
+
+
+def tensor_steps_why_not(env, *, train: bool = True) -> str | None:
+    """Why ``tensor_transition(env, train=train)`` (and, with train=False, ``tensor_step``) is None; None if not."""
+    pieces = _tensor_transforms(env, train=train)
+    return pieces if isinstance(pieces, str) else None
 
 
 def _obs_step(t, obs: torch.Tensor, reset: torch.Tensor | None = None) -> torch.Tensor:
     """Transform ``t``'s ``_step`` on an observation (``reset`` [N] given: its ``_reset`` for those envs)."""
-    return t._apply_transform(obs) if type(t) is DoubleToFloat else t.observe(obs, reset)
+    return transform_entry(t, obs) if type(t) is DoubleToFloat else t.observe(obs, reset)
 
 
 def tensor_transition(env, *, train: bool = True):
@@ -251,7 +264,7 @@ def tensor_transition(env, *, train: bool = True):
     envs take the reset's. ClipAction clips the action the env receives. tests/envs/test_lean_collector.py checks
     the batches against TorchRL's Collector."""
     pieces = _tensor_transforms(env, train=train)
-    if pieces is None:
+    if isinstance(pieces, str):
         return None
     base, on_obs, on_action = pieces
 
@@ -307,9 +320,9 @@ def sync_obs_norm(train_env, eval_env) -> None:
 def vector_env(env) -> gym.vector.SyncVectorEnv:
     """The gymnasium vector env inside a ``make_gym_env`` env (for rendering frames)."""
     base = env.base_env
-    while not isinstance(getattr(base, "_env", None), gym.vector.VectorEnv):
+    while not isinstance(base, VecGymEnv):
         base = base.base_env
-    return base._env
+    return base.vector_env
 
 
 def obs_dim(env) -> int:

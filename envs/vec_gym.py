@@ -21,10 +21,10 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import torch
-from tensordict import TensorDict
 from torchrl.data import Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
-from torchrl.envs.libs.gym import _gym_to_torchrl_spec_transform
+
+from envs.torchrl_private import gym_space_to_spec, unchecked_td
 
 
 class VecGymEnv(EnvBase):
@@ -39,8 +39,8 @@ class VecGymEnv(EnvBase):
         super().__init__(batch_size=torch.Size([n]), device="cpu")
         self._env = vec
         self._info = dict(info_specs or {})
-        obs = _gym_to_torchrl_spec_transform(vec.single_observation_space, device="cpu")
-        act = _gym_to_torchrl_spec_transform(vec.single_action_space, device="cpu")
+        obs = gym_space_to_spec(vec.single_observation_space, device="cpu")
+        act = gym_space_to_spec(vec.single_action_space, device="cpu")
         self.observation_spec = Composite(
             observation=obs.expand(n, *obs.shape),
             **{k: Unbounded(shape=(n,), dtype=dtype) for k, dtype in self._info.items()}, shape=(n,))
@@ -92,7 +92,7 @@ class VecGymEnv(EnvBase):
         out = {"observation": next_obs, "reward": reward, "done": terminated | truncated,
                "terminated": terminated, "truncated": truncated}
         self._read_info(out, info)
-        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+        return unchecked_td(out, self.batch_size)
 
     def _reset(self, tensordict=None, **kwargs):
         reset = None if tensordict is None else tensordict.get("_reset", None)
@@ -112,13 +112,23 @@ class VecGymEnv(EnvBase):
                 out.update({k: torch.zeros(self.batch_size, dtype=d) for k, d in self._info.items()})
             else:
                 self._read_info(out, info)
-        return TensorDict._new_unsafe(out, batch_size=self.batch_size)
+        return unchecked_td(out, self.batch_size)
 
     def _set_seed(self, seed: int | None) -> None:
         # as GymWrapper does with gymnasium: seeding is a reset with the seed (envs get seed, seed + 1, ...);
         # later full resets continue the envs' seeded RNGs
         self._env.reset(seed=seed)
         self._next_obs = None
+
+    @property
+    def vector_env(self) -> gym.vector.VectorEnv:
+        """The gymnasium vector env it steps."""
+        return self._env
+
+    @property
+    def info_keys(self) -> tuple[str, ...]:
+        """The info entries each step reports (e.g. Atari's life_lost)."""
+        return tuple(self._info)
 
     def forget_last_step(self) -> None:
         """The next reset is a full one (the last step's new episodes are not taken up)."""

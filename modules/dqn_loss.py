@@ -6,11 +6,12 @@ import copy
 
 import torch
 from tensordict import TensorDict, TensorDictBase
-from tensordict.nn import TensorDictModule
-from torchrl.modules import QValueModule
 from torchrl.objectives import DQNLoss
 from torchrl.objectives.utils import distance_loss
 from torchrl.objectives.value import TD0Estimator
+
+from envs import torchrl_private as private
+from modules.tensor_form import QForm, tensor_form
 
 
 class LeanDQNLoss(DQNLoss):
@@ -26,25 +27,38 @@ class LeanDQNLoss(DQNLoss):
     whose parameters share storage with the loss's ``target_value_network_params``, so HardUpdate / SoftUpdate
     and ``load_state_dict`` (all in place) reach it. The operations are DQNLoss's own, in its order (the one-hot
     argmax as ``QValueModule`` takes it), so both give bit-equal results (tests/unit/test_dqn_loss.py).
-    Takes a QValueActor (a TensorDictModule of the network, then a QValueModule without an action mask) and
-    TD(0), the estimator DQN uses; anything else is refused with a message that names DQNLoss.
+
+    Fast path (``use_fast_path``, the run's --fast-path decision; undecided, the first forward decides as auto):
+    where the value network declares its Q form (modules/tensor_form.QForm) and the estimator is TD(0); otherwise
+    forward is DQNLoss's own.
     """
 
     def __init__(self, value_network, **kwargs):
         super().__init__(value_network, **kwargs)
-        inner = getattr(self.value_network, "module", None)  # (DQNLoss wraps a bare network in a QValueActor)
-        parts = list(inner) if isinstance(inner, torch.nn.ModuleList) else []
-        if (len(parts) != 2 or not isinstance(parts[0], TensorDictModule) or not isinstance(parts[1], QValueModule)
-                or parts[1].action_mask_key is not None or self.action_space not in ("one_hot", "categorical")
-                or parts[1].action_space != self.action_space):
-            raise ValueError("LeanDQNLoss takes a QValueActor over one network (no action mask, one-hot or "
-                             "categorical actions); use torchrl's DQNLoss for other value networks")
-        object.__setattr__(self, "_q", parts[0].module)  # Q(·; θ): the network itself
-        self._q_in_keys = list(parts[0].in_keys)
-        object.__setattr__(self, "_q_target", None)  # Q(·; θ⁻): made at the first forward (_link)
+        self._fast = None  # the run's decision; None: undecided
+        object.__setattr__(self, "_q", None)  # Q(·; θ): the network itself, on the fast path
+        object.__setattr__(self, "_q_target", None)  # Q(·; θ⁻): made at the first fast forward (_link)
 
-    # Where the network's tensors sit in the loss's θ and θ⁻ (QValueActor → its TensorDictModule → the network).
-    PREFIX = "module.0.module."
+    def fast_path_why_not(self) -> str | None:
+        """Why forward cannot run on tensors (None: it can)."""
+        if not isinstance(tensor_form(self.value_network), QForm):
+            return "the Q-network declares no tensor form (modules/tensor_form.QForm)"
+        if self.action_space not in ("one_hot", "categorical"):
+            return f"the tensor path computes one-hot or categorical actions, not {self.action_space}"
+        if not isinstance(self.value_estimator, TD0Estimator):
+            return f"the tensor path computes the TD(0) target, not {type(self.value_estimator).__name__}'s"
+        if getattr(self.value_estimator, "average_rewards", False):
+            return "the tensor path does not standardise rewards (average_rewards)"
+        return None
+
+    def use_fast_path(self, on: bool) -> None:
+        self._fast = on
+        object.__setattr__(self, "_q", tensor_form(self.value_network).net if on else None)
+        object.__setattr__(self, "_q_target", None)
+
+    def _prefix(self) -> str:
+        """Where the network's tensors sit in the loss's θ and θ⁻: its name inside the value network, plus '.'."""
+        return next(name for name, m in self.value_network.named_modules() if m is self._q) + "."
 
     def _link(self) -> None:
         """Points the network's parameters and buffers at θ's (a pickled or deep-copied loss holds them apart, and
@@ -52,19 +66,21 @@ class LeanDQNLoss(DQNLoss):
         of the network whose tensors are the loss's θ⁻ (shared storage, not copied), kept out of the module tree
         (object.__setattr__), so parameters() and state_dict() stay DQNLoss's own and HardUpdate / SoftUpdate /
         load_state_dict, all in place, reach it."""
+        object.__setattr__(self, "_q", tensor_form(self.value_network).net)  # (a copied loss: the copy's network)
+        prefix = self._prefix()
         theta = self.value_network_params.flatten_keys(".")
         for name, param in list(self._q.named_parameters()):  # the same objects, unless a copy split them
-            if param is not theta[self.PREFIX + name]:
+            if param is not theta[prefix + name]:
                 owner, _, leaf = name.rpartition(".")
-                self._q.get_submodule(owner)._parameters[leaf] = theta[self.PREFIX + name]
+                self._q.get_submodule(owner)._parameters[leaf] = theta[prefix + name]
         for name, buffer in self._q.named_buffers():
-            buffer.data = theta[self.PREFIX + name].data
+            buffer.data = theta[prefix + name].data
         target = self._q
         if self.delay_value:
             target = copy.deepcopy(self._q).requires_grad_(False)
             theta_minus = self.target_value_network_params.flatten_keys(".")
             for name, tensor in list(target.named_parameters()) + list(target.named_buffers()):
-                tensor.data = theta_minus[self.PREFIX + name].data
+                tensor.data = theta_minus[prefix + name].data
         object.__setattr__(self, "_q_target", target)
 
     def _apply(self, *args, **kwargs):  # .to(device) / .double() give θ⁻ new tensors: link again at next forward
@@ -78,7 +94,8 @@ class LeanDQNLoss(DQNLoss):
         return state
 
     def _q_values(self, net, td: TensorDictBase, next_: bool) -> torch.Tensor:
-        return net(*(td.get(("next", k) if next_ else k) for k in self._q_in_keys))
+        key = tensor_form(self.value_network).in_key
+        return net(td.get(("next", key) if next_ else key))
 
     def _greedy(self, q: torch.Tensor) -> torch.Tensor:
         """a* as QValueModule takes it: a one-hot of the maximum (ties all marked), or its index."""
@@ -93,12 +110,11 @@ class LeanDQNLoss(DQNLoss):
         return q.gather(-1, action.unsqueeze(-1))
 
     def forward(self, tensordict: TensorDictBase) -> TensorDict:
-        if not isinstance(self.value_estimator, TD0Estimator):
-            raise ValueError("LeanDQNLoss computes the TD(0) target; use torchrl's DQNLoss for "
-                             f"{type(self.value_estimator).__name__}")
-        if getattr(est := self.value_estimator, "average_rewards", False):
-            raise ValueError("LeanDQNLoss does not standardise rewards (average_rewards); use torchrl's DQNLoss")
-        keys = self.tensor_keys
+        if self._fast is None:  # (a loss used outside a run: decided once, as --fast-path auto would)
+            self.use_fast_path(self.fast_path_why_not() is None)
+        if not self._fast:
+            return super().forward(tensordict)
+        est, keys = self.value_estimator, self.tensor_keys
         if self._q_target is None:
             self._link()
         if self._q_target.training != self._q.training:  # train()/eval() reach the network, not the copy
@@ -134,4 +150,4 @@ class LeanDQNLoss(DQNLoss):
         weights = None
         if self.use_prioritized_weights in (True, "auto") and keys.priority_weight in tensordict.keys():
             weights = tensordict.get(keys.priority_weight)
-        return TensorDict(loss=self._reduce_loss(loss, tensordict=tensordict, weights=weights))
+        return TensorDict(loss=private.reduce_loss(self, loss, tensordict=tensordict, weights=weights))

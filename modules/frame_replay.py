@@ -45,6 +45,8 @@ from torchrl.data import (
 )
 from torchrl.data.replay_buffers.samplers import Sampler
 
+from envs.torchrl_private import remove_from_sampling
+
 FRAME_IDS = "_frame_ids"
 _MAX_REDRAWS = 64  # each round redraws only lost transitions: with a fraction f lost, all fail w.p. f**64
 
@@ -250,8 +252,7 @@ class FrameStackReplay:
         """
         sampler = self._rb.sampler
         if isinstance(sampler, PrioritizedSampler):
-            sampler._sum_tree[index] = 0.0
-            sampler._min_tree[index] = float("inf")
+            remove_from_sampling(sampler, index)
 
     def sampleable(self) -> torch.Tensor:
         """Boolean mask over the stored transitions: which ones ``sample`` may return."""

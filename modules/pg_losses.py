@@ -21,9 +21,9 @@ from torchrl.modules.distributions.utils import has_analytic_entropy
 from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.utils import distance_loss
 
+from envs import torchrl_private as private
 from envs.running_stats import RunningMeanStd
-from modules.returns import discounted_returns
-from modules.tensor_act import policy_distribution, value_network
+from modules.tensor_form import PolicyForm, ValueForm, tensor_form
 
 
 def gamma_t(done: torch.Tensor, gamma: float) -> torch.Tensor:
@@ -105,14 +105,13 @@ class LeanClipPPOLoss(ClipPPOLoss):
 
     and logs clip_fraction, kl_approx, entropy and explained_variance. What it leaves out, per minibatch: the
     batch clone, the ESS and max/mean ratio diagnostics and the functional parameter swap (it is built with
-    functional=False: the actor's and critic's own parameters are the loss's). On CartPole's 64-frame minibatches
-    that is ~30% of a whole gradient step (benchmarks/ppo_speed.py, README).
+    functional=False: the actor's and critic's own parameters are the loss's).
 
-    Where π_θ and V_w are the recipes' plain networks on the observation (modules/tensor_act.py), forward calls
-    them on the minibatch's tensors and builds π_θ(·|s_t) as the actor would, without the TensorDict modules'
-    bookkeeping (a CartPole gradient step ~25% faster); otherwise through the modules, with TorchRL's functions.
-    tests/unit/test_pg_parts.py checks that both paths and ClipPPOLoss give the same losses and gradients on the
-    same batch, clipped and not."""
+    Fast path (``use_fast_path``, the run's --fast-path decision; undecided, the first forward decides as auto):
+    where π_θ and V_w declare tensor forms (modules/tensor_form.py), forward calls those on the minibatch's
+    tensors and builds π_θ(·|s_t) as the actor would, without the TensorDict modules' bookkeeping; otherwise it
+    calls the modules on the TensorDict, with TorchRL's functions. tests/unit/test_pg_parts.py checks that both
+    paths and ClipPPOLoss give the same losses and gradients on the same batch, clipped and not."""
 
     def __init__(self, actor, critic, **kwargs):
         for option in ("normalize_advantage", "clip_value", "functional", "advantage_norm"):
@@ -123,47 +122,57 @@ class LeanClipPPOLoss(ClipPPOLoss):
                              "ClipPPOLoss")
         kwargs.pop("functional", None)
         super().__init__(actor, critic, functional=False, **kwargs)
+        self._forms = None  # (PolicyForm, ValueForm | None) on the fast path, False off it; None: undecided
 
-    TORCHRL_PARTS = ("_log_weight", "_get_cur_log_prob", "_get_entropy", "loss_critic", "_critic_loss_inputs",
-                     "_weighted_loss_entropy")
+    def fast_path_why_not(self) -> str | None:
+        """Why forward cannot run on tensors (None: it can): the networks' forms, and settings it does not
+        compute on tensors."""
+        if self.delay_actor or self.max_importance_ratio is not None or private.per_head_entropy_weights(self):
+            return "a delayed actor, an importance-ratio cap or per-head entropy weights need TorchRL's functions"
+        if private.changes_clip_ppo_parts(self):
+            return f"{type(self).__name__} changes one of TorchRL's parts, which the modules' path calls"
+        if not isinstance(tensor_form(self.actor_network), PolicyForm):
+            return "the actor declares no tensor form of π_θ (modules/tensor_form.py)"
+        critic = tensor_form(self.critic_network) if private.has_critic(self) else None
+        if private.has_critic(self) and not (isinstance(critic, ValueForm)
+                                             and critic.value_key == self.tensor_keys.value):
+            return f"the critic declares no tensor form of V_w writing {self.tensor_keys.value!r}"
+        return None
 
-    def _on_tensors(self):
-        """(observation → π_θ(·|s), observation → V_w(s)) where the actor and critic are the plain shapes of
-        modules/tensor_act.py and the settings read nothing else, else None (then forward calls the modules on
-        the TensorDict). Looked up per call, so a hook added later sends the loss back to the TensorDict path."""
-        if (self.delay_actor or self.max_importance_ratio is not None or self._entropy_coeff_map is not None
-                or any(getattr(type(self), f) is not getattr(ClipPPOLoss, f) for f in self.TORCHRL_PARTS)):
-            return None  # (a subclass that changes one of TorchRL's parts gets the path that calls it)
-        distribution = policy_distribution(self.actor_network)
-        value = value_network(self.critic_network, self.tensor_keys.value) if self._has_critic else None
-        if distribution is None or (self._has_critic and value is None):
-            return None
-        return distribution, value
+    def use_fast_path(self, on: bool) -> None:
+        critic = tensor_form(self.critic_network) if private.has_critic(self) else None
+        self._forms = (tensor_form(self.actor_network), critic) if on else False
+
+    def _fast_forms(self):
+        if self._forms is None:  # (a loss used outside a run: decided once, as --fast-path auto would)
+            self.use_fast_path(self.fast_path_why_not() is None)
+        return self._forms or None
 
     def minibatch_keys(self) -> tuple | None:
         """The keys forward reads from a minibatch on tensors (None: any key), so that the update indexes only
         these (recipes/common/on_policy.update_on_batch)."""
-        if self._on_tensors() is None:
+        forms = self._fast_forms()
+        if forms is None:
             return None
         keys = self.tensor_keys  # (with the mask keys ClipPPOLoss would honour, so that forward can refuse them)
-        return ("observation", keys.action, keys.sample_log_prob, keys.advantage,
-                *((keys.value_target,) if self._has_critic else ()), *self._loss_mask_keys())
+        return (forms[0].in_key, keys.action, keys.sample_log_prob, keys.advantage,
+                *((keys.value_target,) if private.has_critic(self) else ()), *private.mask_keys(self))
 
     def forward(self, td: TensorDictBase) -> TensorDict:
-        for key in self._loss_mask_keys():
+        for key in private.mask_keys(self):
             if td.get(key, None) is not None:
                 raise ValueError(f"LeanClipPPOLoss does not mask frames ({key!r} is in the batch); use ClipPPOLoss "
                                  "(--loss-impl torchrl)")
-        parts = self._on_tensors()
-        if parts is None:
+        forms = self._fast_forms()
+        if forms is None:
             return self._forward_modules(td)
-        distribution, value = parts
+        pi, value = forms
         keys = self.tensor_keys
         advantage, action, prev_log_prob = td.get(keys.advantage), td.get(keys.action), td.get(keys.sample_log_prob)
         if prev_log_prob.requires_grad or action.requires_grad:
             raise RuntimeError(f"tensordict stored {keys.sample_log_prob} or {keys.action} requires grad.")
-        obs = td.get("observation")
-        dist = distribution(obs)
+        obs = td.get(pi.in_key)
+        dist = pi.distribution(obs)
         log_prob = dist.log_prob(action)
         log_weight, kl_approx = (log_prob - prev_log_prob).unsqueeze(-1), (prev_log_prob - log_prob).unsqueeze(-1)
         entropy = None
@@ -175,8 +184,8 @@ class LeanClipPPOLoss(ClipPPOLoss):
                 return self._forward_modules(td)  # (as TorchRL does then)
             entropy = entropy.unsqueeze(-1)
         critic = None
-        if self._has_critic:
-            target, v = td.get(keys.value_target), value(obs)  # G_t, V_w(s_t)
+        if value is not None:
+            target, v = td.get(keys.value_target), value(td.get(value.in_key))  # G_t, V_w(s_t)
             critic = (self.critic_coeff * distance_loss(target, v, self.loss_critic_type),
                       self._explained_variance(target, v))
         return self._losses(log_weight, kl_approx, advantage, entropy, critic)
@@ -194,23 +203,23 @@ class LeanClipPPOLoss(ClipPPOLoss):
         """The same losses, with π_θ and V_w called on the TensorDict through TorchRL's own functions."""
         td = td.copy()  # the critic writes V_w(s_t) into it: not into the caller's batch
         advantage = td.get(self.tensor_keys.advantage)
-        log_weight, dist, kl_approx, _ = self._log_weight(td, adv_shape=advantage.shape[:-1])  # log ρ_t
-        entropy = self._get_entropy(dist, adv_shape=advantage.shape[:-1]) if self.entropy_bonus else None
+        log_weight, dist, kl_approx, _ = private.log_weight(self, td, advantage.shape[:-1])  # log ρ_t
+        entropy = private.entropy(self, dist, advantage.shape[:-1]) if self.entropy_bonus else None
         critic = None
-        if self._has_critic:
+        if private.has_critic(self):
             loss_critic, _, ev = self.loss_critic(td)
             critic = loss_critic, ev
         return self._losses(log_weight, kl_approx, advantage, entropy, critic)
 
     def _losses(self, log_weight, kl_approx, advantage, entropy, critic) -> TensorDict:
         """L^CLIP from log ρ_t and A_t; the entropy and critic terms (c_V-weighted, per frame) averaged."""
-        clipped = log_weight.clamp(*self._clip_bounds)  # log clip(ρ_t, 1 − ε, 1 + ε)
+        clipped = log_weight.clamp(*private.clip_bounds(self))  # log clip(ρ_t, 1 − ε, 1 + ε)
         gain = torch.minimum(log_weight.exp() * advantage, clipped.exp() * advantage)
         out = {"loss_objective": -gain.mean(), "kl_approx": kl_approx.detach().mean(),
                "clip_fraction": (clipped != log_weight).float().mean().detach()}
         if entropy is not None:
             out["entropy"] = entropy.detach().mean()
-            out["loss_entropy"] = self._weighted_loss_entropy(entropy).mean()
+            out["loss_entropy"] = private.weighted_entropy_loss(self, entropy).mean()
         if critic is not None:
             loss_critic, ev = critic
             out["loss_critic"] = loss_critic.mean()

@@ -24,7 +24,7 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value.functional import generalized_advantage_estimate as gae
 
 from modules.networks import Scale255
-from modules.policies import _actor, _head, _orthogonal
+from modules.policies import orthogonal, policy_head, probabilistic_actor
 from modules.rnd import RNDReward, orthogonal_all
 
 VALUE_KEYS = ("state_value_ext", "state_value_int")
@@ -36,7 +36,7 @@ class TwoHeads(nn.Module):
     def __init__(self, torso: nn.Module | None, width: int):
         super().__init__()
         self.torso = torso if torso is not None else nn.Identity()
-        self.head = _orthogonal(nn.Linear(width, 2), 1.0)
+        self.head = orthogonal(nn.Linear(width, 2), 1.0)
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         v = self.head(self.torso(x))
@@ -53,7 +53,7 @@ class Residual(nn.Module):
 
     def __init__(self, width: int = 448):
         super().__init__()
-        self.fc = _orthogonal(nn.Linear(width, width), 0.1)
+        self.fc = orthogonal(nn.Linear(width, width), 0.1)
 
     def forward(self, h: torch.Tensor) -> torch.Tensor:
         return h + torch.relu(self.fc(h))
@@ -82,7 +82,9 @@ def book_atari_torso() -> nn.Module:
 def book_atari_actor_critic(env):
     """(π_θ, V_ext/V_int) of the book's Montezuma agent: one CNN torso, then a residual 448 branch each."""
     torso = book_atari_torso()
-    actor = _actor(env, nn.Sequential(torso, Residual()), "pixels", _head(env, 448))
+    branch = Residual()  # (before π's head: the initialisation order is the seed's)
+    layer, out_keys, dist = policy_head(env, 448)
+    actor = probabilistic_actor(env, nn.Sequential(nn.Sequential(torso, branch), layer), "pixels", out_keys, dist)
     return actor, two_head_critic(nn.Sequential(torso, Residual()), 448, in_key="pixels")
 
 

@@ -143,6 +143,7 @@ def train(cfg: Config, *, recipe: str = "distributed_ppo", make_loss=ppo.make_lo
                                     loss_module, optim,
                                     actor_options=actor_options(cfg.num_actors + cfg.num_learners - 1))
         tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=obs_norm, reward_norm=scaler, source=source)
+        tr.choose_paths(collection=source, loss=loss_module, evaluation=evaluate)  # --fast-path, once
 
         def count_step(loss):  # the NaN guard, then one more gradient step
             tr.check_finite(loss)

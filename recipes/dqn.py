@@ -24,20 +24,20 @@ from dataclasses import dataclass
 from typing import ClassVar, Literal
 
 import torch
-from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.errors import ConfigError
 from envs.gym_envs import ATARI_FRAME_SKIP, is_atari, make_gym_env, obs_dim, require_discrete
 from modules.dqn_loss import LeanDQNLoss
 from modules.exploration import decay_epsilon
 from modules.networks import mlp_q_net, nature_cnn
+from modules.policies import epsilon_greedy, epsilon_greedy_eval, q_value_actor
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit, main
 from recipes.common.device import resolve_device, to_device
+from recipes.common.fast_path import FastPathOption
 from recipes.common.learning import Attributes, LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
@@ -46,7 +46,7 @@ from recipes.common.seeding import seed_everything
 BOOK_CLASSIC = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=100_000, learning_starts=10_000, hidden=(64, 64),
                     update_every=2, frames_per_batch=2, target_update_every=200, epsilon_end=0.01,
                     epsilon_decay_frames=100_000, max_grad_norm=None, total_frames=1_000_000, eval_every=20_000,
-                    eval_epsilon=0.01, loss="l2", lr_anneal=False)  # the naive variants (--no-replay or --no-target-network) evaluate with 0.05
+                    eval_epsilon=0.01, loss="l2", lr_anneal=False)  # (the naive variants evaluate with ε 0.05)
 BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, learning_starts=50_000,
                   update_every=4, frames_per_batch=4, target_update_every=2_500, epsilon_end=0.1,
                   epsilon_decay_frames=1_000_000, max_grad_norm=None, total_frames=50_000_000 // ATARI_FRAME_SKIP,
@@ -56,7 +56,7 @@ BOOK_ATARI = dict(num_envs=1, lr=2.5e-4, batch_size=32, buffer_size=1_000_000, l
 
 
 @dataclass
-class Config(LearningConfig):
+class Config(FastPathOption, LearningConfig):
     env: str = "CartPole-v1"
     """gymnasium id with discrete actions: CartPole-v1, MountainCar-v0, Acrobot-v1, or any ALE id (ALE/Pong-v5, ...)"""
     preset: Literal["cpu", "book"] = "cpu"
@@ -124,6 +124,7 @@ class Config(LearningConfig):
 
     def validate(self) -> None:
         super().validate()
+        self.check_fast_path()
         check_unit(self, "gamma")
         check_unit(self, "epsilon_start")
         check_unit(self, "epsilon_end")
@@ -199,22 +200,16 @@ def draw_minibatches(buffer, batch_size: int, k: int):
 def make_actor(cfg: Config, env, num_actions: int, make_network=make_network) -> QValueActor:
     """a = argmax_a Q(s, a; θ), Q(s, ·; θ) from ``make_network`` on the observation (Atari: the frame stack)."""
     in_key = "pixels" if is_atari(cfg.env) else "observation"
-    return QValueActor(make_network(cfg, env, num_actions), in_keys=[in_key], spec=env.action_spec)
+    return q_value_actor(make_network(cfg, env, num_actions), env.action_spec, in_key)
 
 
 def make_eval_policy(cfg: Config, actor, eval_env):
     """How evaluations act: greedily, or ε-greedily with --eval-epsilon (the book evaluates with 0.01 or 0.05)."""
     if not cfg.eval_epsilon:
         return actor
-    # EGreedyModule acts only under ExplorationType.RANDOM; evaluate() runs DETERMINISTIC
     eval_explore = EGreedyModule(eval_env.action_spec, eps_init=cfg.eval_epsilon, eps_end=cfg.eval_epsilon).to(
         resolve_device(cfg.device))  # where the actor's output is, as the behaviour policy's ε-greedy
-
-    def eval_policy(td):
-        with set_exploration_type(ExplorationType.RANDOM):
-            return eval_explore(actor(td))
-
-    return eval_policy
+    return epsilon_greedy_eval(actor, eval_explore)
 
 
 def make_collector(cfg: Config, env, policy, on_restart=()):
@@ -243,7 +238,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
     actor = make_actor(cfg, env, num_actions, make_network).to(device)  # a = argmax_a Q(s, a; θ)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames).to(device)
-    policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy
+    policy = epsilon_greedy(actor, explore)  # behaviour policy: ε-greedy
     eval_policy = make_eval_policy(cfg, actor, eval_env)
     loss_module = make_loss(cfg, actor)
     loss_module.make_value_estimator(gamma=cfg.gamma)
@@ -262,6 +257,7 @@ def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=m
         source = make_collector(cfg, env, policy)
         tr.track(policy=actor, loss=loss_module, optim=optim, explore=explore, buffer=buffer, source=source,
                  target_sync=Attributes(target_sync, "counter") if target_sync else None)
+        tr.choose_paths(collection=source, loss=loss_module, evaluation=evaluate)  # --fast-path, once
         updates_per_batch = cfg.frames_per_batch // cfg.update_every if cfg.replay else 1
         for data in tr.batches(source):
             data = data.select(*KEEP, in_key, ("next", in_key), strict=False)  # what D needs (Atari: 7 KB/step)

@@ -43,8 +43,7 @@ from typing import Annotated, ClassVar, Literal
 
 import torch
 import tyro
-from tensordict.nn import TensorDictSequential
-from torchrl.modules import EGreedyModule, QValueActor
+from torchrl.modules import EGreedyModule
 
 from envs.book_mdps import BOOK_MDPS
 from envs.factory import check_mdp
@@ -52,12 +51,15 @@ from envs.gym_envs import make_gym_env, require_discrete
 from modules.episodes import EpisodeBatcher, split_episodes
 from modules.exploration import decay_epsilon, linear_epsilon
 from modules.returns import discounted_returns
+from modules.policies import epsilon_greedy as epsilon_greedy_policy
+from modules.policies import q_value_actor
 from modules.tabular.policies import epsilon_greedy
 from modules.tile_coding import tile_coded_q
 from recipes.common.config import check_int, check_positive, check_unit, main
 from envs.errors import ConfigError
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.device import Device
+from recipes.common.fast_path import FastPathOption
 from recipes.common.learning import LearningConfig, Trainer, linear_decay
 from recipes.common.run import Run
 from recipes.common.seeding import seed_everything
@@ -72,7 +74,7 @@ BOOK_CARTPOLE = dict(num_envs=1, frames_per_batch=1, lr=0.0025, epsilon_decay_fr
 
 
 @dataclass
-class Config(LearningConfig):
+class Config(FastPathOption, LearningConfig):
     env: str = "CartPole-v1"
     """CartPole-v1 (tile coding; or another gymnasium env with a bounded observation), or a finite MDP with
     one-hot features: service-dog, student, casino, max-bias"""
@@ -121,6 +123,7 @@ class Config(LearningConfig):
 
     def validate(self) -> None:
         super().validate()
+        self.check_fast_path()
         check_unit(self, "gamma")
         check_unit(self, "epsilon_start")
         check_unit(self, "epsilon_end")
@@ -149,10 +152,10 @@ def train_gym(cfg: Config) -> dict:
     env = make_gym_env(cfg.env, num_envs=cfg.num_envs, seed=cfg.seed)
     eval_env = make_gym_env(cfg.env, num_envs=cfg.eval_episodes, seed=cfg.seed + 1, train=False, render=cfg.save_video)
     q_net = tile_coded_q(cfg.env, cfg.num_tilings, cfg.num_tiles, num_actions)  # Σ_{i ∈ tiles(s)} w[i, ·], w = 0
-    actor = QValueActor(q_net, in_keys=["observation"], spec=env.action_spec)
+    actor = q_value_actor(q_net, env.action_spec)  # a = argmax_a Q(s, a; w)
     explore = EGreedyModule(env.action_spec, eps_init=cfg.epsilon_start, eps_end=cfg.epsilon_end,
                             annealing_num_steps=cfg.epsilon_decay_frames)
-    policy = TensorDictSequential(actor, explore)  # behaviour policy: ε-greedy in Q
+    policy = epsilon_greedy_policy(actor, explore)  # behaviour policy: ε-greedy in Q
     w = q_net.w.data  # w[tile, action]
     batcher = EpisodeBatcher()  # each env's unfinished episode, until it ends
 
@@ -162,6 +165,7 @@ def train_gym(cfg: Config) -> dict:
         source = CollectorSource(env, policy, frames_per_batch=cfg.frames_per_batch, seed=cfg.seed,
                                  on_restart=[batcher.clear])
         tr.track(q=q_net, explore=explore, episodes=batcher, source=source)
+        tr.choose_paths(collection=source, evaluation=evaluate)  # --fast-path, once
 
         def V_cut(s: torch.Tensor) -> torch.Tensor:  # max_a Q(s, a; w), the value of a state cut by the time limit
             return w[q_net.coder(s)].sum(0).max()

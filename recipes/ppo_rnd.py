@@ -23,7 +23,7 @@ from typing import ClassVar, Literal
 
 from envs.errors import ConfigError
 from envs.gym_envs import check_env_id, is_atari
-from modules.policies import _mlp, make_actor_critic
+from modules.policies import make_actor_critic, orthogonal_mlp
 from modules.rnd import REWARD_NORMS, RNDReward, rnd_cnn, rnd_mlp
 from modules.rnd_ppo import RNDPPOLoss, book_atari_actor_critic, estimate_two_streams, two_head_critic
 from recipes import distributed_ppo, ppo
@@ -37,9 +37,9 @@ LOCAL_ENVS = 32  # --num-envs without Ray actors
 # The book's Montezuma's Revenge settings (its 32 actors × 128 steps; here num_envs envs in this process)
 BOOK_ATARI = dict(num_envs=32, rollout_len=128, minibatch_size=1024, epochs=4, lr=1e-4, value_lr=1e-4, gamma=0.999,
                   gamma_int=0.99, gae_lambda=0.95, value_coef=0.5, entropy_coef=0.001, clip_epsilon=0.1,
-                  clip_epsilon_end=0.1, c_ext=2.0, c_int=1.0, normalize_advantage=False, sticky_actions=0.25, int_reward_norm="running",
-                  lr_anneal=False, max_grad_norm=None, total_frames=630_784_000 // 4, eval_every=1_000_000,
-                  checkpoint_every=1_000_000)
+                  clip_epsilon_end=0.1, c_ext=2.0, c_int=1.0, normalize_advantage=False, sticky_actions=0.25,
+                  int_reward_norm="running", lr_anneal=False, max_grad_norm=None, total_frames=630_784_000 // 4,
+                  eval_every=1_000_000, checkpoint_every=1_000_000)
 BOOK_VECTOR = {k: v for k, v in BOOK_ATARI.items() if k not in ("sticky_actions", "total_frames", "eval_every",
                                                                  "checkpoint_every")}
 
@@ -120,7 +120,7 @@ def make_networks(cfg: Config, env, *, critic: bool = True):
     if not critic:  # (Ray actors hold the policy only)
         return actor, None
     obs_dim = int(env.observation_spec["observation"].shape[-1])
-    return actor, two_head_critic(_mlp(obs_dim, cfg.hidden, cfg.activation), cfg.hidden[-1])
+    return actor, two_head_critic(orthogonal_mlp(obs_dim, cfg.hidden, cfg.activation), cfg.hidden[-1])
 
 
 MONTEZUMA_RULES = dict(noop_max=0, max_episode_frames=18_000)  # the book's RND envs: no no-ops, 18,000-frame episodes

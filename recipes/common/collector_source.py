@@ -25,14 +25,11 @@ from tensordict import TensorDict
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from envs.gym_envs import forget_last_step, get_env_state, set_env_state, tensor_step, tensor_transition, vector_env
-from modules.tensor_act import deterministic_act, sampling_act
-
-
-def reads_only_observation(policy, *, unknown: bool) -> bool:
-    """Whether ``policy``'s ``in_keys`` are the observation alone (``unknown``: the answer without in_keys)."""
-    keys = getattr(policy, "in_keys", None)
-    return unknown if keys is None else set(keys) <= {"observation"}
+from envs.gym_envs import (forget_last_step, get_env_state, set_env_state, tensor_step, tensor_steps_why_not,
+                           tensor_transition, vector_env)
+from envs.torchrl_private import (carried_step, count_batch, kept_keys, load_trajectory_pool, new_trajectory_ids,
+                                  postprocess, set_carried_step, unchecked_td)
+from modules.tensor_form import tensor_form
 
 
 def episode_seed(seed: int, frames: int) -> int:
@@ -43,24 +40,39 @@ def episode_seed(seed: int, frames: int) -> int:
 class CollectorSource:
     """Batches [num_envs, T] from a TorchRL Collector over a ``make_gym_env`` env.
 
-    ``on_tensors`` (default): where ``tensor_transition`` knows the env (not Atari) and the policy acts on the
-    CPU from the observation alone (its ``in_keys`` say so), the Collector's per-step loop runs on plain tensors
-    (``_rollout_on_tensors``): the same batches, carrier, trajectory ids and state_dict, at about half the cost
-    per step on CartPole (benchmarks/overhead.py). False: always the Collector's own loop."""
+    Fast path (``use_fast_path(True)``, decided by the run, recipes/common/fast_path.py): the Collector's per-step
+    loop runs on plain tensors (``_rollout_on_tensors``), the env stepped by ``tensor_transition`` and the policy
+    called through the tensor form it declares (modules/tensor_form.py): the same batches, carrier, trajectory
+    ids and state_dict. Otherwise, and until decided, the Collector's own loop."""
 
     def __init__(self, env, policy, *, frames_per_batch: int, seed: int, on_restart=(),
-                 device: torch.device | None = None, on_tensors: bool = True):
-        self.env, self.seed, self.on_restart = env, seed, list(on_restart)
+                 device: torch.device | None = None):
+        self.env, self.policy, self.seed, self.on_restart = env, policy, seed, list(on_restart)
+        self.device = device
         # a policy on a GPU acts there; the env steps on the CPU, and batches come back on the CPU
         devices = {} if device is None or device.type == "cpu" else dict(policy_device=device, env_device="cpu",
                                                                           storing_device="cpu")
         self.collector = Collector(env, policy, frames_per_batch=frames_per_batch, total_frames=-1,
                                    auto_register_policy_transforms=False, **devices)
-        fits = on_tensors and not devices and reads_only_observation(policy, unknown=False)
-        self._transition = tensor_transition(env) if fits else None
+        self._transition = self._sample = None  # the fast path's env step and policy draw
         self._iter = None
         self._frames = 0
         self.restart(0)
+
+    def fast_path_why_not(self) -> str | None:
+        """Why the collection cannot run on tensors (None: it can)."""
+        if self.device is not None and self.device.type != "cpu":
+            return f"the policy acts on {self.device}, where the Collector moves the data"
+        if not hasattr(tensor_form(self.policy), "sample"):
+            return (f"the policy ({type(self.policy).__name__}) declares no tensor form to act by "
+                    "(modules/tensor_form.py)")
+        if self.collector.exploration_type != ExplorationType.RANDOM:
+            return f"the Collector explores by {self.collector.exploration_type}, not by sampling"
+        return tensor_steps_why_not(self.env)
+
+    def use_fast_path(self, on: bool) -> None:
+        self._transition = tensor_transition(self.env) if on else None
+        self._sample = tensor_form(self.policy).sample if on else None
 
     def restart(self, frames: int) -> None:
         """Every env starts a new episode, from seeds fixed by (seed, frames)."""
@@ -82,29 +94,21 @@ class CollectorSource:
 
     @torch.no_grad()
     def _rollout_on_tensors(self):
-        """The Collector's rollout with the env stepped by ``tensor_transition``: T times a ~ π(·|s_t) on the
-        carried step, then the env's step and partial reset; done envs start new trajectory ids from the
-        Collector's pool. The batch keeps the keys the Collector's buffers keep, and the carrier it checkpoints
-        holds what its own loop's holds (tests/envs/test_lean_collector.py compares both)."""
+        """The Collector's rollout with the env stepped by ``tensor_transition`` and the policy's outputs from its
+        tensor form: T times a ~ π(·|s_t) on the carried step, then the env's step and partial reset; done envs
+        start new trajectory ids from the Collector's pool. The batch keeps the keys the Collector's buffers keep,
+        and the carrier it checkpoints holds what its own loop's holds (tests/envs/test_lean_collector.py)."""
         c = self.collector
-        carrier = c._carrier
+        carrier = carried_step(c)
         s, g, ids = carrier["observation"], carrier["episode_reward"], carrier["collector", "traj_ids"]
         batch = ids.shape
         no = torch.zeros(*batch, 1, dtype=torch.bool)  # carried steps are never done: done envs were reset
         root, nxt, traj = {}, {}, []  # key → the T steps' tensors, stacked once at the end
-        # a ~ π_θ(·|s_t) on tensors where the policy is a plain ProbabilisticActor: what it would write into td
-        act = sampling_act(c._wrapped_policy) if c.exploration_type == ExplorationType.RANDOM else None
         with set_exploration_type(c.exploration_type):
             for _ in range(c.frames_per_batch):
-                td = {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g}
-                if act is not None:
-                    td = TensorDict._new_unsafe({**td, **act(s)}, batch_size=batch)
-                else:
-                    td = TensorDict._new_unsafe(td, batch_size=batch)
-                    out = c._wrapped_policy(td)
-                    if out is not td:  # (TensorDict modules write into their input; the Collector merges the rest)
-                        td.update(out, keys_to_update=c._policy_output_keys)
-                s_next, r, terminated, truncated, s = self._transition(td.get("action"))
+                td = {"observation": s, "done": no, "terminated": no, "truncated": no, "episode_reward": g,
+                      **self._sample(s)}  # what the policy writes into the step: a, log π, ...
+                s_next, r, terminated, truncated, s = self._transition(td["action"])
                 done = terminated | truncated
                 g_next = g + r  # G as RewardSum sums it
                 for key, value in td.items():
@@ -116,22 +120,21 @@ class CollectorSource:
                 g = torch.where(done, 0.0, g_next)
                 if done.any():
                     ended = done.reshape(batch)
-                    ids = ids.masked_scatter(ended, c._traj_pool.get_traj_and_increment(int(ended.sum())))
+                    ids = ids.masked_scatter(ended, new_trajectory_ids(c, int(ended.sum())))
         # the carried step, as step_mdp leaves it: the last step's policy outputs beside s, G and the ids
-        c._carrier = TensorDict._new_unsafe(
+        set_carried_step(c, unchecked_td(
             {**{k: v[-1] for k, v in root.items()}, "observation": s, "done": no, "terminated": no.clone(),
              "truncated": no.clone(), "episode_reward": g,
-             "collector": TensorDict._new_unsafe({"traj_ids": ids}, batch_size=batch)}, batch_size=batch)
-        buffers = getattr(c, "_final_rollout", None)  # what the Collector's preallocated buffers hold: it drops
-        kept = buffers.keys() if buffers is not None else root.keys()  # the rest
+             "collector": unchecked_td({"traj_ids": ids}, batch)}, batch))
+        kept = kept_keys(c)  # what the Collector's preallocated buffers hold: it drops the rest
+        kept = root.keys() if kept is None else kept
         t = len(batch)  # [N, T]: time after the envs' dims, named as the Collector names it
         data = TensorDict({**{k: torch.stack(v, t) for k, v in root.items() if k in kept},
                            "collector": {"traj_ids": torch.stack(traj, t)},
                            "next": {k: torch.stack(v, t) for k, v in nxt.items()}},
                           batch_size=(*batch, len(traj))).refine_names(..., "time")
-        c._iter += 1
-        c._frames += data.numel()
-        return c._postproc(data)  # (as the Collector's iterator: private keys dropped)
+        count_batch(c, data.numel())
+        return postprocess(c, data)  # (as the Collector's iterator: private keys dropped)
 
     @staticmethod
     def frames(data) -> int:
@@ -146,7 +149,7 @@ class CollectorSource:
     def state_dict(self) -> dict:
         collector = dict(self.collector.state_dict())
         collector.pop("policy_state_dict", None)  # the policy is checkpointed with the loss
-        return {"frames": self._frames, "collector": collector, "carrier": self.collector._carrier.clone(),
+        return {"frames": self._frames, "collector": collector, "carrier": carried_step(self.collector).clone(),
                 "envs": get_env_state(self.env)}
 
     def load_state_dict(self, state: dict) -> None:
@@ -156,9 +159,9 @@ class CollectorSource:
             self.restart(self._frames)
             return
         set_env_state(self.env, state["envs"])
-        self.collector._carrier = state["carrier"].clone()
+        set_carried_step(self.collector, state["carrier"].clone())
         if "traj_pool" in state["collector"]:  # load_state_dict drew ids for a fresh carrier: take them back
-            self.collector._traj_pool.load_state_dict(state["collector"]["traj_pool"])
+            load_trajectory_pool(self.collector, state["collector"]["traj_pool"])
         forget_last_step(self.env)
 
     def close(self) -> None:
@@ -168,23 +171,30 @@ class CollectorSource:
 EPISODE_STATS = ("rooms_visited",)  # per-episode counters an env may report (Montezuma's Revenge), read at the end
 
 
+def evaluation_why_not(policy, env, *, video: bool = False) -> str | None:
+    """Why an evaluation of ``policy`` on ``env`` cannot run on tensors (None: it can)."""
+    if video:
+        return "videos are rendered through TorchRL's env steps (--save-video)"
+    if not hasattr(tensor_form(policy), "act"):
+        return (f"the evaluation policy ({type(policy).__name__}) declares no tensor form to act by "
+                "(modules/tensor_form.py)")
+    return tensor_steps_why_not(env, train=False)
+
+
 @torch.no_grad()
 def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None,
-             stats: dict | None = None, device: torch.device | None = None, on_tensors: bool = True) -> list[float]:
+             stats: dict | None = None, device: torch.device | None = None, fast: bool = True) -> list[float]:
     """Returns of the first episode of each of ``env``'s ``episodes`` envs, acting deterministically.
 
     ``env`` is reseeded, so an evaluation depends only on the policy and ``seed``; the global RNG is left
     untouched (an ε > 0 evaluation policy and the env's seeding draw from a forked stream), so how
     often a run evaluates never changes its training. ``video`` collects env 0's frames; ``stats`` gets the
     episodes' final values of the EPISODE_STATS the env reports. ``device``: where the policy's parameters are
-    (its input goes there, the action comes back to the CPU env). ``on_tensors`` (default): step envs that
-    ``tensor_step`` knows without TensorDicts, the same episodes faster; False: always TorchRL's env steps.
+    (its input goes there, the action comes back to the CPU env). ``fast`` (default): where
+    ``evaluation_why_not`` finds nothing against it, the env steps and the policy's actions run on tensors
+    (its tensor form): the same episodes; False: always TorchRL's env steps and TensorDict calls.
     """
-    # (a policy that reads more than the observation, e.g. done flags or recurrent state, needs TorchRL's steps;
-    # evaluation policies that are functions wrap an actor, tests/envs/test_tensor_step_eval.py)
-    on_tensors = on_tensors and video is None and reads_only_observation(policy, unknown=True)
-    if device is not None and device.type != "cpu":
-        policy = on_device(policy, device)
+    fast = fast and evaluation_why_not(policy, env, video=video is not None) is None
     returns = torch.full((episodes,), float("nan"))
     finished = torch.zeros(episodes, dtype=torch.bool)
     # Inside the fork: TorchRL's set_seed and reset draw from the global RNG, which training owns.
@@ -193,9 +203,11 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
         env.set_seed(seed)
         forget_last_step(env)
         td = env.reset()
-        step = tensor_step(env) if on_tensors else None
-        if step is not None:  # the same episodes without TensorDict env steps (most of an evaluation's time)
-            return _evaluate_on_tensors(policy, step, td["observation"], returns, finished)
+        if fast:  # the same episodes without TensorDicts (env steps and policy calls: most of an evaluation)
+            return _evaluate_on_tensors(on_device_act(tensor_form(policy).act, device), tensor_step(env),
+                                        td["observation"], returns, finished)
+        if device is not None and device.type != "cpu":
+            policy = on_device(policy, device)
         while not finished.all():
             if video is not None and not finished[0]:
                 video.append(vector_env(env).envs[0].render())
@@ -211,22 +223,26 @@ def evaluate(policy, env, episodes: int, *, seed: int, video: list | None = None
     return returns.tolist()
 
 
-def _evaluate_on_tensors(policy, step, obs, returns, finished) -> list[float]:
-    """evaluate()'s loop over ``tensor_step``: G = Σ r summed as RewardSum sums it (float32, from 0 after a done).
-    A policy ``deterministic_act`` knows acts on tensors too; any other gets a TensorDict."""
+def _evaluate_on_tensors(act, step, obs, returns, finished) -> list[float]:
+    """evaluate()'s loop over ``tensor_step`` and the policy's ``act`` on tensors: G = Σ r summed as RewardSum
+    sums it (float32, from 0 after a done)."""
     n = len(returns)
     g = torch.zeros(n, 1)
-    act = deterministic_act(policy)
     while not finished.all():
-        action = act(obs) if act is not None else policy(
-            TensorDict._new_unsafe({"observation": obs}, batch_size=torch.Size([n]))).get("action")
-        obs, reward, done = step(action)
+        obs, reward, done = step(act(obs))
         g = g + reward
         new = done.reshape(n) & ~finished
         returns[new] = g.reshape(n)[new]
         finished |= new
         g = g.masked_fill(done, 0.0)
     return returns.tolist()
+
+
+def on_device_act(act, device: torch.device | None):
+    """``act`` (observation → action) for a policy on ``device``: the observation goes there, the action back."""
+    if device is None or device.type == "cpu":
+        return act
+    return lambda obs: act(obs.to(device)).to("cpu")
 
 
 def on_device(policy, device: torch.device):
@@ -246,13 +262,20 @@ class ReturnEvaluator:
                  device: torch.device | None = None):
         self.policy, self.env, self.episodes, self.seed = policy, env, episodes, seed
         self.video, self.before, self.device = video, before, device
+        self.fast = False  # until the run decides (use_fast_path)
+
+    def fast_path_why_not(self) -> str | None:
+        return evaluation_why_not(self.policy, self.env, video=self.video)
+
+    def use_fast_path(self, on: bool) -> None:
+        self.fast = on
 
     def __call__(self, k: int) -> dict:
         if self.before is not None:
             self.before()
         frames, stats = [] if self.video else None, {}
         returns = evaluate(self.policy, self.env, self.episodes, seed=self.seed * 1_000_003 + 7_919 * (k + 1),
-                           video=frames, stats=stats, device=self.device)
+                           video=frames, stats=stats, device=self.device, fast=self.fast)
         out = {"return": float(np.mean(returns)), "return_min": min(returns), "return_max": max(returns)}
         out.update({key: float(v.mean()) for key, v in stats.items()})  # e.g. rooms visited per episode
         if frames:

@@ -15,7 +15,7 @@ C = TypeVar("C")
 
 # Options that may differ between a run and its resumption (they do not change what is computed).
 RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return", "checkpoint_every",
-               "ray_address", "device")
+               "ray_address", "device", "fast_path")
 
 
 @dataclass
@@ -122,19 +122,26 @@ def resolved(cfg) -> dict:
 
 
 # --- CLI ---------------------------------------------------------------------------------------
+def apply_run_settings() -> None:
+    """The process settings a run's results depend on, the same from code (every recipe's seed_everything calls
+    this) as from the CLI: one torch thread (more threads make small-tensor work slower on this kind of machine,
+    and a sum may round differently), and no distribution argument checks (the recipes' actions come from the
+    policy itself; a NaN still stops the run at the loss, the NaN guard, rather than at an argument check)."""
+    import torch
+
+    torch.set_num_threads(1)
+    torch.distributions.Distribution.set_default_validate_args(False)
+
+
 def configure_process() -> None:
-    """The process-wide settings of a run, made once by the CLI entry (and by tests/conftest.py)."""
+    """The process-wide settings of a run, made once by the CLI entry (and by tests/conftest.py): the run settings
+    (apply_run_settings) and the quiet, offline, headless environment."""
     import importlib.util
     import logging
     import os
     import sys
 
-    import torch
-
-    torch.set_num_threads(1)  # more threads make small-tensor work slower on this kind of machine
-    # Checking a distribution's arguments costs ~15% of a policy call here; the recipes' actions come from the
-    # policy itself, and a NaN still stops the run at the loss (the NaN guard).
-    torch.distributions.Distribution.set_default_validate_args(False)
+    apply_run_settings()
     # tensordict 0.14's TensorDict.from_any, called for every tensor a TensorDictModule writes (each policy and
     # value call), ends in importlib.util.find_spec("pandas"): 78 µs a call, a walk over sys.path each time when
     # pandas is not installed. A None in sys.modules gives the same "not installed" at once.

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import dataclasses
 import random
 import time
 from dataclasses import dataclass
@@ -38,6 +37,7 @@ from envs.errors import ConfigError, TrainingError
 from recipes.common.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from recipes.common.config import RUN_CONTROL, RunConfig, check_int, resolved
 from recipes.common.device import Device, check_device
+from recipes.common.fast_path import FastPath
 from recipes.common.run import Run
 
 
@@ -46,7 +46,8 @@ class LearningConfig(RunConfig):
     """Options of every learning recipe."""
 
     total_frames: int = 100_000
-    """training budget in environment steps summed over the training envs (Atari: agent steps, 4 emulator frames each)"""
+    """training budget in environment steps summed over the training envs (Atari: agent steps, 4 emulator frames
+    each)"""
     num_envs: int = 8
     """training environments stepped together as one batch (amortises TorchRL's per-step cost)"""
     eval_every: int = 10_000
@@ -54,7 +55,8 @@ class LearningConfig(RunConfig):
     eval_episodes: int = 10
     """episodes per evaluation, on separate environments, greedy/deterministic policy"""
     checkpoint_every: int = 50_000
-    """write <run-dir>/checkpoint.pt every this many frames, and at the end (atomically; training envs keep their episodes)"""
+    """write <run-dir>/checkpoint.pt every this many frames, and at the end (atomically; training envs keep their
+    episodes)"""
     checkpoint_buffer: bool = True
     """include the replay buffer in checkpoints (exact resume; turn off for a 1M-frame Atari buffer)"""
     resume: str | None = None
@@ -152,6 +154,7 @@ class Trainer:
         self.curves: dict[str, list] = {k: [] for k in curves}  # logged metrics kept for training_curves.png
         self.train_returns: list[tuple[int, float]] = []
         self.wall_before = 0.0  # wall time spent before a resume
+        self.paths: dict = {}  # which path each part took (choose_paths)
         self._next_eval = cfg.eval_every
         self._next_ckpt = cfg.checkpoint_every
         self._last_log: int | None = None
@@ -200,7 +203,8 @@ class Trainer:
         # an option the saved run did not have (a newer version's) counts as its default: the run did without it
         defaults = {f.name: f.default for f in dataclasses.fields(self.cfg) if f.default is not dataclasses.MISSING}
         was = {k: saved.get(k, defaults.get(k)) for k in meta["config"]}
-        diff = [f"--{k.replace('_', '-')} {was[k]!r} (this run: {v!r})" for k, v in meta["config"].items() if was[k] != v]
+        diff = [f"--{k.replace('_', '-')} {was[k]!r} (this run: {v!r})" for k, v in meta["config"].items()
+                if was[k] != v]
         if diff:
             raise ConfigError("resume", self.cfg.resume, "was run with other options: " + ", ".join(diff))
         return state
@@ -222,6 +226,17 @@ class Trainer:
         self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
         self._next_ckpt = _next_multiple(self.cfg.checkpoint_every, self.frames)
         self.run.print(f"resumed {self.dir} at {self.frames} frames")
+
+    def choose_paths(self, **parts) -> dict:
+        """The run's one --fast-path decision for ``collection=``, ``loss=`` and ``evaluation=`` components
+        (recipes/common/fast_path.py): told to each, printed where a part falls back, kept in config.json and
+        summary.json under "paths". --fast-path require stops here (a ConfigError) when a part cannot run fast."""
+        plan = FastPath(getattr(self.cfg, "fast_path", "auto"))
+        self.paths = plan.decide(**parts)
+        for line in plan.fallbacks():
+            self.run.print(line)
+        self.run.add_config(paths=self.paths)
+        return self.paths
 
     # --- the loop ------------------------------------------------------------------------------
     def batches(self, source):
@@ -293,7 +308,8 @@ class Trainer:
     def check_finite(self, loss: torch.Tensor, name: str = "loss") -> None:
         """Stops the run when ``loss`` is NaN or inf; checkpoint.pt still holds the last good state."""
         if not torch.isfinite(loss).all():
-            value = loss.item() if loss.numel() == 1 else f"non-finite in {int((~torch.isfinite(loss)).sum())} of {loss.numel()} values"
+            bad = int((~torch.isfinite(loss)).sum())
+            value = loss.item() if loss.numel() == 1 else f"non-finite in {bad} of {loss.numel()} values"
             raise NonFiniteLoss(f"{name} is {value} at frame {self.frames} (update {self.updates}); "
                                 f"stopping. The last good checkpoint is {self.dir / 'checkpoint.pt'} "
                                 "(if one was written); try a smaller learning rate")
@@ -327,7 +343,7 @@ class Trainer:
             final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, eval_wall_s=self.eval_wall_s,
             wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
-            **self._extra_summary(), **results)
+            **({"paths": self.paths} if self.paths else {}), **self._extra_summary(), **results)
         if evals:
             self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "
                            f"{self.frames} frames at {summary['sps']:.0f} frames/s")
@@ -354,7 +370,8 @@ class Trainer:
             smooth = np.convolve(y, np.ones(w) / w, mode="valid")
             ax.plot(x[w - 1:], smooth, color="C0", alpha=0.5, label=f"training episodes (mean of {w})")
         x, y = zip(*self.eval_history)
-        label = f"evaluation (mean of {self.cfg.eval_episodes})" if self.metric == "return" else f"evaluation: {self.metric}"
+        label = (f"evaluation (mean of {self.cfg.eval_episodes})" if self.metric == "return"
+                 else f"evaluation: {self.metric}")
         ax.plot(x, y, color="C1", marker="o", markersize=3, label=label)
         best = max(self.eval_history, key=lambda fv: fv[1])
         ax.plot(*best, color="C3", marker="*", markersize=14, linestyle="none",

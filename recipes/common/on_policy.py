@@ -19,31 +19,33 @@ from typing import ClassVar, Literal
 
 import gymnasium as gym
 import torch
-from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from envs.errors import ConfigError
 from envs.gym_envs import SIZED, action_space, find_transform, is_atari, is_mujoco, make_gym_env, sync_obs_norm
 from envs.obs_norm import RunningObsNorm
 from modules.episodes import EpisodeBatcher
 from modules.pg_losses import ReturnScaler
-from modules.policies import make_actor_critic
+from modules.policies import make_actor_critic, sampling_policy
 from recipes.common.collector_source import CollectorSource, ReturnEvaluator
 from recipes.common.config import check_int, check_positive, check_unit
 from recipes.common.device import resolve_device, to_device
+from recipes.common.fast_path import FastPathOption
 from recipes.common.learning import LearningConfig, Trainer, anneal_lr, gradient_step
 from recipes.common.seeding import seed_everything
 
 
 @dataclass
-class PGConfig(LearningConfig):
+class PGConfig(FastPathOption, LearningConfig):
     """Options of every policy-gradient recipe."""
 
     env: str = "CartPole-v1"
-    """gymnasium id: CartPole-v1, Acrobot-v1, a MuJoCo task (HalfCheetah-v5, InvertedPendulum-v5, Ant-v5, ...), an ALE id, or deep-sea (envs/deep_sea.py)"""
+    """gymnasium id: CartPole-v1, Acrobot-v1, a MuJoCo task (HalfCheetah-v5, InvertedPendulum-v5, Ant-v5, ...), an
+    ALE id, or deep-sea (envs/deep_sea.py)"""
     size: int | None = None
     """grid size N of deep-sea (default 10); only deep-sea takes one"""
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: settings that learn in minutes on a CPU; book: the book's settings for every option not given (listed below)"""
+    """cpu: settings that learn in minutes on a CPU; book: the book's settings for every option not given (listed
+    below)"""
     gamma: float = 0.99
     """discount factor γ"""
     lr: float = 1e-3
@@ -76,7 +78,8 @@ class PGConfig(LearningConfig):
     max_grad_norm: float | None = 0.5
     """clip the gradient norm (none: no clipping)"""
     obs_norm: Literal["auto", "on", "off"] = "auto"
-    """normalise observations by running mean/std, clipped to ±10 (auto: on for MuJoCo tasks); evaluation uses the training statistics, frozen"""
+    """normalise observations by running mean/std, clipped to ±10 (auto: on for MuJoCo tasks); evaluation uses the
+    training statistics, frozen"""
     reward_norm: bool = False
     """scale rewards by the running std of the discounted return (as gymnasium's NormalizeReward; MuJoCo PPO)"""
     lr_anneal: bool = True
@@ -91,6 +94,7 @@ class PGConfig(LearningConfig):
 
     def validate(self) -> None:
         super().validate()
+        self.check_fast_path()
         check_unit(self, "gamma")
         check_unit(self, "sticky_actions")
         for name in ("lr", "value_lr"):
@@ -199,14 +203,7 @@ def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Opt
 
 def make_eval_policy(cfg: PGConfig, actor):
     """How evaluations act: the most likely action / the Gaussian mean, or a ~ π(·|s) with --eval-sample."""
-    if not cfg.eval_sample:
-        return actor
-
-    def eval_policy(td):
-        with set_exploration_type(ExplorationType.RANDOM):
-            return actor(td)
-
-    return eval_policy
+    return sampling_policy(actor) if cfg.eval_sample else actor
 
 
 def make_collector(cfg: PGConfig, env, policy, on_restart=()):
@@ -303,8 +300,9 @@ def train(cfg: PGConfig, *, recipe: str, make_loss, estimate=estimate_advantage,
     with Trainer(recipe, cfg, evaluate=evaluate, video_fps=15 if atari else 30, curves=curves) as tr:
         # an env restarted at a resume (one that cannot be saved) drops the unfinished episodes and returns
         source = make_collector(cfg, env, actor, on_restart=[p.clear for p in (batcher, scaler) if p is not None])
-        tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm), reward_norm=scaler,
-                 episodes=batcher, source=source)
+        tr.track(policy=actor, loss=loss_module, optim=optim, obs_norm=find_transform(env, RunningObsNorm),
+                 reward_norm=scaler, episodes=batcher, source=source)
+        tr.choose_paths(collection=source, loss=loss_module, evaluation=evaluate)  # --fast-path, once
 
         def count_step(loss):  # the NaN guard, then one more gradient step
             tr.check_finite(loss)

@@ -56,7 +56,13 @@ class RolloutWorker:
             self.norm.frozen = True
         self.source = CollectorSource(self.env, self.actor, frames_per_batch=cfg.envs_per_actor * cfg.rollout_len,
                                       seed=self.seed)
+        # the run's --fast-path rule, applied here too (a restarted actor applies it again); the learner reports it
+        self.why_not = "--fast-path off" if cfg.fast_path == "off" else self.source.fast_path_why_not()
+        self.source.use_fast_path(self.why_not is None)
         self.busy_s = 0.0  # seconds spent stepping envs (this process)
+
+    def fast_path_why_not(self) -> str | None:
+        return self.why_not
 
     def where(self) -> dict:
         ctx = ray.get_runtime_context()
@@ -167,6 +173,11 @@ class RaySource:
                     raise TrainingError(f"actor {i} died and Ray did not bring it back within {timeout_s:.0f} s; "
                                         "the last checkpoint can be resumed with --resume") from None
                 time.sleep(0.2)
+
+    def fast_path_why_not(self) -> str | None:
+        """Why the actors' collection does not run on tensors (None: it does); each actor applied the run's
+        --fast-path rule to its own CollectorSource when it started."""
+        return ray.get(self.workers[0].fast_path_why_not.remote())
 
     frames = staticmethod(CollectorSource.frames)
     episode_returns = staticmethod(CollectorSource.episode_returns)

@@ -112,6 +112,11 @@ class Run:
     def log(self, metrics: dict, step: int) -> None:
         self.logger.log(metrics, step)
 
+    def add_config(self, **entries) -> None:
+        """Adds ``entries`` (what the run decided once it started, e.g. its fast paths) to config.json."""
+        self.config.update(entries)
+        write_json(self.dir / "config.json", self.config)
+
     def print(self, *args) -> None:
         if not self.quiet:
             print(*args)

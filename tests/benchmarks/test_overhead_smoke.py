@@ -15,8 +15,8 @@ def test_overhead_benchmark_runs_every_case(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "now: VecGymEnv + transforms (make_gym_env) / before: GymWrapper + transforms" in printed
     assert "now: LeanClipPPOLoss, networks called on tensors / before: ClipPPOLoss" in printed
-    assert "now: sampling_act on tensors, argument checks off / before: TensorDict call, argument checks on" in printed
+    assert "now: the tensor form's sample, argument checks off / before: TensorDict call, argument checks on" in printed
     assert "now: LeanDQNLoss / before: DQNLoss" in printed
-    assert "now: tensor_step + deterministic_act / before: TorchRL env steps" in printed
+    assert "now: tensor_step + the tensor form's act / before: TorchRL env steps" in printed
     assert ("now: CollectorSource's loop on tensors + PPO policy (VecGymEnv) / before: Collector + PPO policy over "
             "GymWrapper") in printed

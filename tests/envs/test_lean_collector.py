@@ -1,4 +1,5 @@
-"""The Collector's loop on plain tensors (CollectorSource(on_tensors=True), envs.gym_envs.tensor_transition) gives
+"""The Collector's loop on plain tensors (CollectorSource's fast path: envs.gym_envs.tensor_transition and the
+policy's tensor form) gives
 the batches of TorchRL's own loop: the same keys, values, dtypes and names, the same carrier and trajectory ids,
 the same observation statistics, the same random draws of the policy, and checkpoints that either loop resumes."""
 
@@ -10,8 +11,10 @@ from torchrl.modules import EGreedyModule
 
 from envs.gym_envs import find_transform, make_gym_env, tensor_transition
 from envs.obs_norm import RunningObsNorm
+from envs.torchrl_private import carried_step
 from recipes import dqn, ppo
-from recipes.common.collector_source import CollectorSource, reads_only_observation
+from modules.policies import epsilon_greedy
+from recipes.common.collector_source import CollectorSource
 from recipes.common.on_policy import make_networks
 
 
@@ -26,7 +29,7 @@ def dqn_cartpole(num_envs):
     torch.manual_seed(0)
     actor = dqn.make_actor(dqn.Config(), env, 2)
     explore = EGreedyModule(env.action_spec, eps_init=0.5, eps_end=0.5)  # the policy draws every step
-    return env, TensorDictSequential(actor, explore)  # as recipes/dqn.py's behaviour policy
+    return env, epsilon_greedy(actor, explore)  # as recipes/dqn.py's behaviour policy
 
 
 def pendulum_obs_norm(num_envs):
@@ -40,14 +43,22 @@ def pendulum_obs_norm(num_envs):
     return env, actor
 
 
+def collector_source(env, policy, *, frames_per_batch, fast, seed=7):
+    """A CollectorSource on the path a run's --fast-path auto (fast=True) or off (False) gives it."""
+    source = CollectorSource(env, policy, frames_per_batch=frames_per_batch, seed=seed)
+    if fast:
+        assert source.fast_path_why_not() is None
+    source.use_fast_path(fast)
+    return source
+
+
 def sources(make, num_envs, batches, frames_per_batch):
     """Both loops from the same start; their batches, and the sources (for their state)."""
     out = {}
     for fast in (True, False):
         env, policy = make(num_envs)
         torch.manual_seed(5)
-        source = CollectorSource(env, policy, frames_per_batch=frames_per_batch, seed=7, on_tensors=fast)
-        assert (source._transition is not None) == fast
+        source = collector_source(env, policy, frames_per_batch=frames_per_batch, fast=fast)
         out[fast] = ([source.next() for _ in range(batches)], source, torch.get_rng_state())
     return out
 
@@ -75,7 +86,7 @@ def test_batches_carrier_and_state_equal_the_collectors_own_loop(make, num_envs,
         assert_same(a, b)
     assert torch.equal(rng_fast, rng_slow)  # the policy drew the same random numbers
     assert src_fast.episode_returns(fast[-1]) == src_slow.episode_returns(slow[-1])
-    assert_same(src_fast.collector._carrier, src_slow.collector._carrier)  # what a checkpoint holds
+    assert_same(carried_step(src_fast.collector), carried_step(src_slow.collector))  # what a checkpoint holds
     state_fast, state_slow = src_fast.state_dict(), src_slow.state_dict()
     assert state_fast["frames"] == state_slow["frames"]
     assert state_fast["collector"]["frames"] == state_slow["collector"]["frames"]
@@ -93,12 +104,12 @@ def test_a_checkpoint_resumes_on_either_loop():
     for fast in (True, False):
         env, policy = ppo_cartpole(4)
         torch.manual_seed(5)
-        source = CollectorSource(env, policy, frames_per_batch=64, seed=7, on_tensors=fast)
+        source = collector_source(env, policy, frames_per_batch=64, fast=fast)
         source.next()
         state, rng = source.state_dict(), torch.get_rng_state()
         reference[fast] = [source.next() for _ in range(3)]
         env2, policy2 = ppo_cartpole(4)
-        other = CollectorSource(env2, policy2, frames_per_batch=64, seed=7, on_tensors=not fast)
+        other = collector_source(env2, policy2, frames_per_batch=64, fast=not fast)
         other.load_state_dict(state)
         torch.set_rng_state(rng)
         resumed[fast] = [other.next() for _ in range(3)]
@@ -108,19 +119,18 @@ def test_a_checkpoint_resumes_on_either_loop():
 
 
 def test_envs_and_policies_it_does_not_know_keep_the_collectors_loop():
+    """Each reason is one sentence, and a source that is not told to run fast runs the Collector's own loop."""
     assert tensor_transition(make_gym_env("ALE/Pong-v5", num_envs=1, seed=0)) is None  # frame stacks, lives
     env = make_gym_env("CartPole-v1", num_envs=2, seed=0)
     env.append_transform(StepCounter())
     assert tensor_transition(env) is None
+    _, actor = ppo_cartpole(2)
+    assert "StepCounter" in CollectorSource(env, actor, frames_per_batch=4, seed=0).fast_path_why_not()
     env, actor = ppo_cartpole(2)
-    assert CollectorSource(env, actor, frames_per_batch=4, seed=0)._transition is not None
-    # a policy that reads the running return too (in_keys say so), and one that does not say what it reads
+    assert CollectorSource(env, actor, frames_per_batch=4, seed=0).fast_path_why_not() is None
+    # a user's policy that reads the running return too declares no form: TorchRL's loop, which gives it that key
     reads_more = TensorDictSequential(actor, TensorDictModule(lambda a, g: a, in_keys=["action", "episode_reward"],
                                                               out_keys=["action"]))
-    assert set(reads_more.in_keys) == {"observation", "episode_reward"}
-    assert CollectorSource(env, reads_more, frames_per_batch=4, seed=0)._transition is None
-
-    def unknown(td):
-        return actor(td)
-    assert CollectorSource(env, unknown, frames_per_batch=4, seed=0)._transition is None
-    assert reads_only_observation(unknown, unknown=True)  # (evaluation's default for wrapped actors)
+    source = CollectorSource(env, reads_more, frames_per_batch=4, seed=0)
+    assert "declares no tensor form" in source.fast_path_why_not()
+    assert source.next().numel() == 4  # (undecided: the Collector's own loop)

@@ -1,5 +1,6 @@
-"""Evaluation on plain tensors (envs.gym_envs.tensor_step) gives the returns of the TensorDict env path: the same
-episodes, the same random draws of the policy, the same float32 sums."""
+"""Evaluation on plain tensors (envs.gym_envs.tensor_step and the policy's tensor form) gives the returns of
+TorchRL's env steps and TensorDict calls: the same episodes, the same random draws of the policy, the same float32
+sums."""
 
 import pytest
 import torch
@@ -8,24 +9,31 @@ from torchrl.envs import StepCounter
 from envs.gym_envs import find_transform, make_gym_env, tensor_step
 from envs.obs_norm import RunningObsNorm
 from recipes import dqn, ppo
-from recipes.common.collector_source import evaluate
+from modules.tensor_form import ActForm, attach, tensor_form
+from recipes.common.collector_source import evaluate, evaluation_why_not
 from recipes.common.on_policy import make_eval_policy, make_networks
 
 
 def both_paths(policy, env, episodes, seed):
-    """The returns of both paths, after checking that they saw the same observations and took the same actions."""
-    assert tensor_step(env) is not None  # else both would run the TensorDict path
+    """The returns of both paths, after checking that they saw the same observations and took the same actions
+    (the fast path through the policy's form, the other through its TensorDict call)."""
+    assert evaluation_why_not(policy, env) is None  # else both would run TorchRL's path
     seen = {True: [], False: []}
+    form = tensor_form(policy)
 
-    def recording(fast):
-        def act(td):
-            out = policy(td)
-            seen[fast].append((td["observation"].clone(), out["action"].clone()))
-            return out
-        return act
+    def recorded(td):
+        out = policy(td)
+        seen[False].append((td["observation"].clone(), out["action"].clone()))
+        return out
 
-    fast = evaluate(recording(True), env, episodes, seed=seed)
-    slow = evaluate(recording(False), env, episodes, seed=seed, on_tensors=False)  # the TensorDict path
+    def recorded_form(obs):
+        action = form.act(obs)
+        seen[True].append((obs.clone(), action.clone()))
+        return action
+
+    recording = attach(recorded, ActForm(recorded_form))
+    fast = evaluate(recording, env, episodes, seed=seed)
+    slow = evaluate(recording, env, episodes, seed=seed, fast=False)  # TorchRL's path
     assert len(seen[True]) == len(seen[False]) > 1
     for (o1, a1), (o2, a2) in zip(seen[True], seen[False]):
         assert torch.equal(o1, o2) and torch.equal(a1, a2)

@@ -66,6 +66,8 @@ def test_a_run_on_a_local_instance_writes_what_every_recipe_writes(local_ray, tm
     assert [f for f, _ in s["eval_history"]] == [512, 1024] and s["actor_restarts"] == 0
     assert len(s["actors"]) == 2 and all(a["collect_sps"] > 0 for a in s["actors"])
     assert s["broadcast_put_ms"] > 0 and s["broadcast_fetch_ms"] >= 0
+    # the actors' collection, the learner's loss and evaluation all on the fast path (--fast-path auto)
+    assert s["paths"] == {part: {"fast": True} for part in ("collection", "loss", "evaluation")}
     for name in ("summary.json", "config.json", "checkpoint.pt", "best.pt"):
         assert (tmp_path / "run" / name).is_file(), name
     from recipes.common.load_policy import load_policy
@@ -169,6 +171,8 @@ def test_ppo_rnd_learns_on_the_same_actors(local_ray, tmp_path):
     summary = ppo_rnd.train(cfg)
     assert summary["recipe"] == "ppo_rnd" and summary["frames"] == 256 and len(summary["actors"]) == 2
     assert summary["updates"] == 8 * 4 * 2  # 8 batches of 2 × 2 × 8 frames, 4 epochs of 2 minibatches
+    assert summary["paths"]["collection"] == {"fast": True}
+    assert summary["paths"]["loss"] == {"fast": False, "why": "RNDPPOLoss has no fast path (it runs as it is)"}
     state = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=False)["state"]
     assert state["loss"]["rnd.obs_stats.count"] > 256  # the learner's RND saw every actor's observations
 

@@ -9,17 +9,19 @@ from tensordict import TensorDict
 from torchrl.data import Categorical, OneHot
 from torchrl.modules import MLP, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives.utils import ValueEstimators
 
 from modules.dqn_loss import LeanDQNLoss
+from modules.policies import q_value_actor
 
 B, OBS, ACTIONS = 64, 4, 3
 
 
 def actor(one_hot: bool = True) -> QValueActor:
+    """A QValueActor with its Q form, as the recipes build it (modules/policies.q_value_actor)."""
     torch.manual_seed(0)
     spec = OneHot(ACTIONS) if one_hot else Categorical(ACTIONS)
-    return QValueActor(MLP(in_features=OBS, out_features=ACTIONS, num_cells=[32, 32]), in_keys=["observation"],
-                       spec=spec)
+    return q_value_actor(MLP(in_features=OBS, out_features=ACTIONS, num_cells=[32, 32]), spec)
 
 
 def batch(seed: int, one_hot: bool = True, weights: bool = False, terminated_key: str = "terminated") -> TensorDict:
@@ -43,6 +45,7 @@ def pair(one_hot: bool = True, **kwargs):
     ours, theirs = LeanDQNLoss(copy.deepcopy(net), **kwargs), DQNLoss(copy.deepcopy(net), **kwargs)
     for loss in (ours, theirs):
         loss.make_value_estimator(gamma=0.97)
+    assert ours.fast_path_why_not() is None  # (so that ours computes on tensors: else both would be DQNLoss)
     if kwargs.get("delay_value", True):
         g = torch.Generator().manual_seed(1)
         with torch.no_grad():
@@ -153,10 +156,11 @@ def test_a_network_with_buffers_moved_with_the_loss():
             return self.net(x * self.scale)
 
     torch.manual_seed(0)
-    net = QValueActor(Scaled(), in_keys=["observation"], spec=OneHot(ACTIONS))
+    net = q_value_actor(Scaled(), OneHot(ACTIONS))
     ours, theirs = LeanDQNLoss(copy.deepcopy(net)).double(), DQNLoss(copy.deepcopy(net)).double()
     for loss in (ours, theirs):
         loss.make_value_estimator(gamma=0.97)
+    assert ours.fast_path_why_not() is None  # (so that ours computes on tensors: else both would be DQNLoss)
     td = batch(4).apply(lambda t: t.double() if t.is_floating_point() else t)
     assert_same(step(ours, td.clone()), step(theirs, td.clone()))
 
@@ -169,9 +173,15 @@ def test_moving_the_loss_relinks_the_target():
     assert_same(step(ours, td.clone()), step(theirs, td.clone()))
 
 
-def test_other_value_networks_are_refused_with_the_way_out():
-    from tensordict.nn import TensorDictModule
-
-    net = TensorDictModule(torch.nn.Linear(OBS, ACTIONS), in_keys=["observation"], out_keys=["action_value"])
-    with pytest.raises(ValueError, match="use torchrl's DQNLoss"):
-        LeanDQNLoss(net, delay_value=True, action_space="one_hot")
+def test_other_value_networks_take_dqnlosss_own_path():
+    """A value network without a Q form (a user's own) gets DQNLoss's forward: the same results, no error."""
+    net = actor()
+    plain = QValueActor(copy.deepcopy(net.module[0].module), in_keys=["observation"], spec=OneHot(ACTIONS))
+    ours, theirs = LeanDQNLoss(plain, delay_value=True), DQNLoss(copy.deepcopy(plain), delay_value=True)
+    for loss in (ours, theirs):
+        loss.make_value_estimator(gamma=0.97)
+    assert "declares no tensor form" in ours.fast_path_why_not()
+    assert_same(step(ours, batch(4)), step(theirs, batch(4)))
+    ours, _ = pair()
+    ours.make_value_estimator(ValueEstimators.TDLambda, gamma=0.97, lmbda=0.9)
+    assert "TD(0)" in ours.fast_path_why_not()

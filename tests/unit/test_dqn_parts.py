@@ -12,6 +12,8 @@ from torchrl.data import OneHot
 from torchrl.modules import QValueActor
 from torchrl.objectives import HardUpdate
 
+from envs.torchrl_private import priority_eps, priority_of
+from modules.policies import q_value_actor
 from modules.networks import DuelingMLP, dueling_aggregate, dueling_cnn, mlp_q_net, nature_cnn
 from recipes import double_dqn, dqn, prioritized_dqn
 
@@ -26,7 +28,7 @@ def linear_actor(weight: torch.Tensor) -> tuple[QValueActor, nn.Linear]:
     net = nn.Linear(2, 2, bias=False)
     with torch.no_grad():
         net.weight.copy_(weight)
-    return QValueActor(net, in_keys=["observation"], spec=OneHot(2)), net
+    return q_value_actor(net, OneHot(2)), net  # (with its Q form, as the recipes build it)
 
 
 def make_loss(make, cfg=None):
@@ -139,7 +141,7 @@ def _online_params(loss_module) -> list[torch.Tensor]:
 
 def _mlp_loss(make=dqn.make_loss):
     torch.manual_seed(0)
-    actor = QValueActor(mlp_q_net(2, 2, (8,)), in_keys=["observation"], spec=OneHot(2))
+    actor = q_value_actor(mlp_q_net(2, 2, (8,)), OneHot(2))
     loss_module = make(dqn.Config(), actor)
     loss_module.make_value_estimator(gamma=GAMMA)
     return loss_module
@@ -286,7 +288,7 @@ def items(n, start=0):
 
 def tree(buffer, i) -> float:
     """The sampler's stored p_i^α (TorchRL keeps (p + eps)^α in a sum tree)."""
-    return float(buffer.sampler._sum_tree[i])
+    return priority_of(buffer.sampler, i)
 
 
 def test_per_sampling_frequencies_follow_p_to_the_alpha():
@@ -363,7 +365,7 @@ def test_per_update_priorities_sets_abs_td_error_and_anneals_beta():
     delta = torch.tensor([0.5, -3.0, 2.0, 0.0, -1.0, 4.0])
     sample.set("td_error", (delta ** 2).unsqueeze(-1))  # what DQNLoss writes: δ²
     anneal(cfg, buffer, sample, 0.25)
-    eps = buffer.sampler._eps
+    eps = priority_eps(buffer.sampler)
     index = sample["index"].tolist()
     for idx in index:  # p = |δ| (+ eps), stored as p^α; for a repeated index the last write wins
         last = max(k for k, i in enumerate(index) if i == idx)

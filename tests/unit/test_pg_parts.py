@@ -242,8 +242,8 @@ def test_return_scaler_divides_rewards_by_the_std_of_the_running_return():
                                                      ("InvertedPendulum-v5", False, 0.1)])
 def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
     """On the same batch, with some ratios far outside 1 ± ε: the same losses and the same gradients from
-    ClipPPOLoss, from LeanClipPPOLoss on tensors (separate networks) and from LeanClipPPOLoss through the
-    modules (a shared torso; and forced, for separate networks)."""
+    ClipPPOLoss, from LeanClipPPOLoss on tensors (its fast path, separate networks or a shared torso) and from
+    LeanClipPPOLoss through the modules (--fast-path off)."""
     env = make_gym_env(env_id, num_envs=4, seed=0)
     torch.manual_seed(5)
     actor, critic = make_actor_critic(env, shared=shared)
@@ -256,16 +256,14 @@ def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
         cfg = ppo.Config(env=env_id, loss_impl=impl.split()[0], entropy_coef=entropy, clip_epsilon=0.1)
         loss = ppo.make_loss(cfg, actor, critic)
         if impl == "lean":
-            assert (loss._on_tensors() is None) == shared  # a shared torso: through the modules
-            keys = loss.minibatch_keys()
-            assert (keys is None) == shared
-            batch = td.select(*keys, strict=False) if keys else td.clone()
+            assert loss.fast_path_why_not() is None  # (a shared torso too: its forms run torso then head)
+            batch = td.select(*loss.minibatch_keys(), strict=False)
+        if impl == "lean modules":
+            loss.use_fast_path(False)
+            assert loss.minibatch_keys() is None
         params = list(loss.parameters())
         torch.manual_seed(6)  # (an entropy without a closed form is estimated by sampling)
-        if impl == "lean modules":
-            out = loss._forward_modules(td.clone())
-        else:
-            out = loss(batch if impl == "lean" else td.clone())
+        out = loss(batch if impl == "lean" else td.clone())
         for p in params:
             p.grad = None
         sum(v for k, v in out.items() if k.startswith("loss_")).backward()
@@ -284,16 +282,20 @@ def test_lean_ppo_loss_equals_torchrl_clip_ppo_loss(env_id, shared, entropy):
     assert "clip_fraction" in outs["torchrl"] and "explained_variance" in outs["lean"]
 
 
-def test_lean_ppo_loss_leaves_tensors_for_a_hooked_actor(cartpole):
-    """A hook on π_θ may change what it computes: the loss then calls the modules, as TorchRL would."""
+def test_lean_ppo_loss_calls_the_modules_of_networks_without_forms(cartpole):
+    """A user's actor or critic (no tensor form) sends the loss through the modules, as TorchRL would; the
+    decision is made once and kept."""
+    from tensordict.nn import TensorDictModule
+    from torchrl.modules import ValueOperator
+
     actor, critic = make_actor_critic(cartpole)
-    loss = ppo.make_loss(ppo.Config(), actor, critic)
-    assert loss._on_tensors() is not None
-    handle = actor.module[0].register_forward_hook(lambda module, args, out: out)
-    assert loss._on_tensors() is None and loss.minibatch_keys() is None
-    handle.remove()
-    critic.register_forward_pre_hook(lambda module, args: None)
-    assert loss._on_tensors() is None
+    assert ppo.make_loss(ppo.Config(), actor, critic).fast_path_why_not() is None
+    user_critic = ValueOperator(torch.nn.Linear(4, 1), in_keys=["observation"])
+    loss = ppo.make_loss(ppo.Config(), actor, user_critic)
+    assert "critic declares no tensor form" in loss.fast_path_why_not()
+    assert loss.minibatch_keys() is None  # (undecided: decided at first use, as auto, then kept)
+    user_actor = TensorDictModule(torch.nn.Linear(4, 2), in_keys=["observation"], out_keys=["logits"])
+    assert "actor declares no tensor form" in ppo.make_loss(ppo.Config(), user_actor, critic).fast_path_why_not()
 
 
 def test_lean_ppo_loss_refuses_what_it_does_not_compute(cartpole):
