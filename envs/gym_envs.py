@@ -5,9 +5,9 @@
     env = make_gym_env("ALE/Pong-v5", num_envs=10, seed=1, train=False)   # evaluation form: raw score, whole games
 
 Every env is a gymnasium sync vector env inside one TorchRL env (``envs/vec_gym.VecGymEnv``: GymWrapper's data
-with less work per step), so a batch of N envs costs one TorchRL step (TorchRL adds ~0.5 ms per step on this CPU;
-batching amortises it). Vector envs reset themselves in the same step; the true final observation is in
-``("next", "observation")``.
+with less work per step), so a batch of N envs costs one TorchRL step (TorchRL's bookkeeping is paid per
+step, not per env, so batching amortises it). Vector envs reset themselves in the same step; the true final
+observation is in ``("next", "observation")``.
 Each env's ``("next", "episode_reward")`` sums the raw reward, so Atari reports the game score while
 learning from clipped rewards.
 """

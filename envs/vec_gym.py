@@ -2,8 +2,8 @@
 
 TorchRL's ``GymWrapper`` over a ``SyncVectorEnv`` works for any env, and pays for it on every step: every
 ``info`` entry becomes a tensor (MuJoCo's x_position, ALE's frame numbers, ...), a terminal-observation reader
-walks the envs one by one, and a ``VecGymEnvTransform`` memoises the reset observations. On CartPole that is
-~1 ms a step, 7-8 times gymnasium's own step. ``VecGymEnv`` keeps the same keys, specs and data:
+walks the envs one by one, and a ``VecGymEnvTransform`` memoises the reset observations. On a cheap env such
+as CartPole that work costs several times gymnasium's own step. ``VecGymEnv`` keeps the same keys, specs and data:
 
     observation     s_{t+1}; for an env that just ended, its last observation (gymnasium's final_obs), so
                     V(s_T) of a truncated episode is the real one

@@ -70,12 +70,13 @@ def network_evaluator(net: nn.Module, device: str | torch.device = "cpu", channe
     """An MCTS evaluation function: softmax of the policy logits as the prior, the value head as v.
 
     ``channels_last`` (default: on for boards of 9×9 and up) stores the network and its input as NHWC, which the
-    CPU's convolutions run faster on for maps that big: measured here at batch 64, 1.45-1.6× for the book's Go
-    10 × 128 and Gomoku 10 × 40 nets and 1.2× for a 4 × 32 net on 9×9, but 0.9-0.96× on 3×3 and 6×6 boards.
+    CPU's convolutions run faster on for maps that big; on 3×3 and 6×6 boards the reordering costs more than it
+    saves, hence the size threshold.
     ``compile``: the forward pass through ``torch.compile`` (inductor), one graph for every batch size (a batch
     of one leaf is padded to two, which would otherwise compile a graph of its own). The first call compiles;
-    ``net`` keeps its parameters, so loading new weights into it needs no recompile. Measured on one CPU thread
-    (benchmarks/mcts_speed.py --compile): 0.5-1.16× the eager search, so the recipes search eager."""
+    ``net`` keeps its parameters, so loading new weights into it needs no recompile. On one CPU thread the
+    compiled search was not reliably faster than the eager one (benchmarks/mcts_speed.py --compile), so the
+    recipes search eager."""
     net.eval()
     if channels_last is None:
         channels_last = getattr(net, "sizes", {}).get("board_size", 0) >= 9

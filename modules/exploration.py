@@ -4,9 +4,9 @@
     decay_epsilon(explore, frames)                   # a TorchRL EGreedyModule, after ``frames`` more frames
 
 ``decay_epsilon`` is ``EGreedyModule.step(frames)`` as one tensor operation on the same line: step repeats
-ε ← max(ε_end, ε − (ε_init − ε_end) / annealing_num_steps) ``frames`` times in a Python loop (~3 ms per batch of
-256) and in float32, so its ε drifts off the line (by ~1e-3 over 1e5 frames, ~1e-2 over 1e6); decay_epsilon
-computes in float64 and only stores ε in float32 (off the line by ~5e-6 over 1e5 frames, ~1e-4 over 1e6).
+ε ← max(ε_end, ε − (ε_init − ε_end) / annealing_num_steps) ``frames`` times in a Python loop (one small
+op per frame) and in float32, so its ε drifts off the line (by ~1e-3 over 1e5 frames, ~1e-2 over 1e6);
+decay_epsilon computes in float64 and only stores ε in float32 (off the line by ~5e-6 over 1e5 frames, ~1e-4 over 1e6).
 """
 
 from __future__ import annotations

@@ -27,7 +27,8 @@ never returns such a transition (it redraws them, and a prioritized sampler gets
 so the buffer then effectively holds a few fewer transitions than ``capacity``; memory stays one frame each.
 
 The frame ring is a plain tensor rather than a TorchRL storage because sampling gathers from it with
-``index_select``: 32×4 frames take ~40 µs that way, against ~0.5 ms through tensor (or TensorDict) indexing.
+``index_select``: one gather kernel for the whole minibatch, without the per-call bookkeeping of tensor (or
+TensorDict) advanced indexing, which costs more than the copy itself at these sizes.
 """
 
 from __future__ import annotations

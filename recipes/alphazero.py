@@ -72,7 +72,7 @@ CPU = {
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
                    eval_every=20_000, checkpoint_every=20_000, eval_games=20),
-    # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): minutes here, checked against plain MCTS with as many simulations
+    # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): small enough for a CPU, checked against plain MCTS with as many simulations
     "small-gomoku": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=50_000,
                          min_games=64, sample_reuse=8.0, lr=0.02, games_per_actor=32, opening_moves=8,
                          dirichlet_alpha=0.3, total_frames=30_000, eval_every=10_000, checkpoint_every=10_000,

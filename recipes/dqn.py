@@ -1,6 +1,6 @@
 """Chapter 7: deep Q-learning, from naive online updates to DQN (replay memory D + target network θ⁻).
 
-    python -m recipes.dqn                                          # DQN on CartPole-v1, CPU settings (~1-2 min)
+    python -m recipes.dqn                                          # DQN on CartPole-v1, CPU settings
     python -m recipes.dqn --no-replay --no-target-network          # 7.4 naive deep Q-learning
     python -m recipes.dqn --no-target-network                      # 7.5 with experience replay only
     python -m recipes.dqn --no-replay                              # 7.6 with a target network only
@@ -219,7 +219,7 @@ def make_collector(cfg: Config, env, policy, on_restart=()):
 
 
 def make_optimizer(cfg: Config, params) -> torch.optim.Optimizer:
-    return torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
+    return torch.optim.Adam(params, lr=cfg.lr, fused=True)  # fused: one kernel for all tensors, not one per tensor
 
 
 def train(cfg: Config, *, recipe: str = "dqn", make_env=make_env, make_network=make_network, make_loss=make_loss,

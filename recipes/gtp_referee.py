@@ -10,8 +10,8 @@ suicide illegal) before the other engine is told it; an illegal or unreadable mo
 scored by Tromp-Taylor area counting with --komi; each engine's own final_score is recorded beside it, and a game
 whose winner an engine disputes is flagged (GNU Go judges dead stones where Tromp-Taylor counts the board as it
 stands: run it with --capture-all-dead, as below, so that it clears dead stones before it passes).
-Every game's SGF and a summary.json go to --out-dir. GNU Go comes from Debian's ``gnugo`` package (the README's
-setup installs it); it lives in /usr/games, which need not be on PATH.
+Every game's SGF and a summary.json go to --out-dir. GNU Go comes from Debian's ``gnugo`` package (scripts/setup.sh
+installs it when run as root); it lives in /usr/games, which need not be on PATH.
 """  # noqa: E501 (the GNU Go command line above, kept whole to be copied)
 
 from __future__ import annotations

@@ -26,14 +26,14 @@ The update is sequential over t, as in the book: with tile coding, consecutive s
 summing an episode's 500 updates computed from one w would move a shared weight up to 500·α·δ at once.
 
 Expected: CartPole, CPU defaults (α 0.01 decayed to 0 over the run, truncated episodes bootstrapped), 200k
-frames, seeds 0-4: final evaluation 500, 500, 492.8, 500, 500 (5 of 5 ≥ 475); about 2 minutes. Book (α 0.0025
-constant, 1M steps, 5 seeds): final training return 437.4 (395.7–465.2).
-Service dog, 10 runs, V(s) = max_a Q(s, a) beside V* = 6.2, 8.0, 10, 7.2: after 10000 episodes 6.04, 7.91, 10.00,
-6.96, a little below V* since ε stays 0.05 (the book's procedure re-run, mean of 3 seeds: 6.01, 7.89, 10.0, 6.97).
+frames: the final evaluation solves CartPole (≥ 475; tests/recipes/test_final_returns.py, per seed in
+docs/results/). Book (α 0.0025 constant, 1M steps, 5 seeds): final training return 437.4 (395.7–465.2).
+Service dog, 10 runs, V(s) = max_a Q(s, a) beside V* = 6.2, 8.0, 10, 7.2: after 10000 episodes a little below
+V*, since ε stays 0.05, as the book's procedure re-run ends (tests/recipes/test_linear_recipes.py).
 w_s + w_a cannot fit every action's value, but V needs only each state's greedy action, and each state has its
-own w_s. The book's 100-episode row is higher (3.74, 6.56, 9.34, 4.08 against our -0.36, 3.74, 7.89, 0.74)
-because its agent carries on across its 10 "runs" and 3 budgets, so that row averages agents after 100 … 1000
-episodes; our runs are independent. About 13 s.
+own w_s. The book's 100-episode row (3.74, 6.56, 9.34, 4.08) is higher than ours because its agent carries on
+across its 10 "runs" and 3 budgets, so that row averages agents after 100 … 1000 episodes; our runs are
+independent.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Chapter 6: one-step semi-gradient Q-learning with a linear Q on tile-coded CartPole states.
 
-    python -m recipes.linear_q                         # CartPole-v1, CPU settings (about 30 s)
+    python -m recipes.linear_q                         # CartPole-v1, CPU settings
     python -m recipes.linear_q --preset book           # the book's settings: 1 env, α 0.0025, 1M steps
     python -m recipes.linear_q --env MountainCar-v0    # any env with a bounded (or CartPole's) observation range
 
@@ -18,10 +18,8 @@ transitions of a batch (all computed with the same w, which is what batching the
 The CPU defaults differ from the book's in α (0.01, not 0.0025), 8 batched envs with one update per 32
 transitions (not one env and an update per step), ε decaying over 20k frames (not 1e5) and 100k frames in all.
 
-Expected: the CPU defaults reach a greedy evaluation return above 200 within 10-20k frames; at 100k frames,
-seeds 0-4: evaluation 500, 500, 490, 500, 434, training return of the last 20k frames 473-483; about 30 s
-(tests/recipes/test_linear_recipes.py). Book (1M steps, 5 seeds): final training return
-468.3 (438.6–492.9).
+Expected: the CPU defaults end their 100k frames with CartPole solved (tests/recipes/test_final_returns.py,
+per seed in docs/results/). Book (1M steps, 5 seeds): final training return 468.3 (438.6–492.9).
 """
 
 from __future__ import annotations
@@ -48,7 +46,7 @@ class Config(dqn.Config):
     env: str = "CartPole-v1"
     """gymnasium id with discrete actions: CartPole-v1 (the book's ranges) or a bounded one, e.g. MountainCar-v0"""
     preset: Literal["cpu", "book"] = "cpu"
-    """cpu: settings that learn CartPole in about 30 s; book: the book's settings for every option not
+    """cpu: settings that learn CartPole in a short CPU run; book: the book's settings for every option not
     given"""
     replay: bool = False
     """experience replay D (off: learn online from each batch of transitions, as the book's linear Q-learning)"""

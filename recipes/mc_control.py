@@ -5,7 +5,7 @@
 
 Expected (book Table 4.3, γ = 0.9, 10000 episodes): room1 6.19, room2 8.0, room3 10, outside ≈ 3 (rarely
 visited under GLIE, so far below V* = 7.2). Budgets are prefixes of one run of max(num_episodes) episodes,
-which has the same distribution as separate runs. About 7 s.
+which has the same distribution as separate runs.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@
     python -m recipes.mc_policy_evaluation --env Blackjack-v1 --gamma 1 --num-episodes 10000
 
 Expected (book ch 4, γ = 0.9, mean of 100 runs): first-visit room1 -2.68, room2 -1.86, room3 3.13, outside -3.35
-(exact V_π: -2.66, -1.85, 3.17, -3.33). About 3 s.
+(exact V_π: -2.66, -1.85, 3.17, -3.33).
 """
 
 from __future__ import annotations

@@ -16,10 +16,9 @@ minibatch noise keeps V jittering around the mean return.
 
 Expected: the service dog's V(s; θ) lands on the exact V_π = -2.66, -1.85, 3.17, -3.33 (room1, room2, room3,
 outside) to within the Monte Carlo noise of the sample (the "MC mean" column, the average of the G_t of each
-state: with one-hot inputs it is the least-squares optimum): largest error 0.04-0.15 over seeds 0-4, about 8 s.
+state: with one-hot inputs it is the least-squares optimum).
 A gymnasium env has no exact V_π; the recipe reports the mean squared error on the returns of held-out
-episodes beside their variance (R² = 1 − MSE/var: how much of the spread of G_t the state explains; CartPole-v1
-at γ 0.9: R² ≈ 0.75), about 15 s.
+episodes beside their variance (R² = 1 − MSE/var: how much of the spread of G_t the state explains).
 """
 
 from __future__ import annotations

@@ -45,7 +45,7 @@ BOOK_CONTINUOUS = dict(num_envs=1, shared=False, hidden=(64, 64), activation="ta
                        eval_sample=True, lr_anneal=False)
 # CPU settings for MuJoCo: 64 envs × 32 steps = 2048 frames per batch, 10 epochs of 64-frame minibatches with A_t
 # re-estimated before each, rewards scaled by the return's std, lr annealed, no advantage standardisation
-# (HalfCheetah-v5 1M: 6,000-7,800 on seeds 0-1, README); 64 envs also amortise TorchRL's per-step cost
+# (what they reach on HalfCheetah-v5 is in docs/results/); 64 envs also amortise TorchRL's per-step cost
 CLASSIC = ("CartPole", "Acrobot", "MountainCar", "LunarLander")  # the book's discrete tasks; others: continuous
 CPU_MUJOCO = dict(num_envs=64, rollout_len=32, minibatch_size=64, epochs=10, lr=3e-4, value_lr=3e-4,
                   entropy_coef=0.0, value_coef=0.25, clip_epsilon=0.2, clip_epsilon_end=0.2, reward_norm=True,
@@ -67,12 +67,12 @@ class Config(PGConfig):
     """λ of GAE"""
     loss_impl: Literal["lean", "torchrl"] = "lean"
     """lean: modules/pg_losses.LeanClipPPOLoss, TorchRL's ClipPPOLoss without its per-minibatch diagnostics (ESS,
-    ratio statistics): the same losses and gradients, a gradient step ~20-30% faster; torchrl: ClipPPOLoss as is"""
+    ratio statistics): the same losses and gradients, less work per gradient step; torchrl: ClipPPOLoss as is"""
     epochs: int = 4
     num_envs: int = 8
     rollout_len: int = 32
     minibatch_size: int | None = 64
-    lr: float = 3e-4  # 1e-3 collapsed on CartPole seed 4 after solving it (README, final returns)
+    lr: float = 3e-4  # 1e-3 can collapse after solving CartPole
     value_lr: float = 1e-3
     entropy_coef: float = 0.01
     total_frames: int = 100_000  # CartPole is solved from the first evaluations (MuJoCo: 1M, CPU_MUJOCO)

@@ -77,7 +77,7 @@ class Config(distributed_ppo.Config):
     clip_epsilon: float = 0.2
     clip_epsilon_end: float = 0.2
     lr_anneal: bool = False
-    total_frames: int = 100_000  # DeepSea 16 was first solved within 10-30k frames on every seed measured
+    total_frames: int = 100_000  # a margin over what RND needs to first solve DeepSea 16
     eval_every: int = 10_000
 
     PRESETS: ClassVar = {"book": {"Atari": BOOK_ATARI, "vector": BOOK_VECTOR}}

@@ -4,7 +4,8 @@
     python -m recipes.q_learning --env FrozenLake-v1 --gamma 0.99 --num-updates 200000 --alpha 0.1
 
 Expected (book Table 5.3): V = max_a Q reaches V* = {6.2, 8.0, 10, 7.2} by 20000 updates. All 500 runs
-step together; about 15 s (the book's code: 11 min 47 s).
+step together as one tensor computation, where the book's code runs them one at a time
+(docs/results/tabular_speed.json).
 """
 
 from __future__ import annotations

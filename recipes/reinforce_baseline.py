@@ -28,8 +28,8 @@ from recipes.common.on_policy import train as train_on_policy
 
 @dataclass
 class Config(MonteCarloPGConfig):
-    # γ^t-weighted steps ended 369 and 455 on seeds 1 and 4; unweighted, 478-500 on all five (README, final
-    # returns). The book preset keeps the book's weighting.
+    # unweighted steps (G_t, not γ^t G_t) solve CartPole on seeds where the γ^t-weighted ones end short of it.
+    # The book preset keeps the book's weighting.
     discount_weight: bool = False
 
 

@@ -4,7 +4,7 @@
     python -m recipes.sarsa --env CliffWalking-v1 --gamma 1 --alpha 0.5 --num-updates 20000
 
 Expected (book, 50000 updates): room1 6.12, room2 7.96, room3 10, outside 6.36 (on-policy: below V* while
-ε > 0). About 16 s.
+ε > 0).
 """
 
 from __future__ import annotations

@@ -143,8 +143,8 @@ def configure_process() -> None:
 
     apply_run_settings()
     # tensordict 0.14's TensorDict.from_any, called for every tensor a TensorDictModule writes (each policy and
-    # value call), ends in importlib.util.find_spec("pandas"): 78 µs a call, a walk over sys.path each time when
-    # pandas is not installed. A None in sys.modules gives the same "not installed" at once.
+    # value call), ends in importlib.util.find_spec("pandas"): a walk over sys.path on every call when pandas is
+    # not installed. A None in sys.modules gives the same "not installed" at once.
     if "pandas" not in sys.modules and importlib.util.find_spec("pandas") is None:
         sys.modules["pandas"] = None
     if not os.environ.get("DISPLAY"):

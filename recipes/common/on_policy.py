@@ -198,7 +198,7 @@ def make_optimizer(cfg: PGConfig, loss_module, actor, critic) -> torch.optim.Opt
     groups = [{"params": actor_params + fresh(loss_module), "lr": cfg.lr}]
     if critic_params:
         groups.append({"params": critic_params, "lr": cfg.lr if cfg.shared else cfg.value_lr})
-    return torch.optim.Adam(groups, fused=True)  # fused: one kernel for all tensors, ~3× faster on CPU
+    return torch.optim.Adam(groups, fused=True)  # fused: one kernel for all tensors, not one per tensor
 
 
 def make_eval_policy(cfg: PGConfig, actor):

@@ -46,7 +46,7 @@ class RolloutWorker:
     """One actor: its envs, a policy-only copy of π_θ and a Collector (run as a Ray actor by RaySource)."""
 
     def __init__(self, cfg, index: int, make_env, make_networks):
-        torch.set_num_threads(1)  # one core per actor; more threads slow small nets down (README)
+        torch.set_num_threads(1)  # one core per actor; more threads slow small nets down
         self.index, self.seed = index, actor_seed(cfg.seed, index)
         torch.manual_seed(self.seed)  # π_θ samples actions from this process's RNG (checkpointed below)
         self.env = make_env(cfg, index)

@@ -63,7 +63,7 @@ def test_check_env_specs(name, batch_size):
     for seed in range(40):
         try:
             check_env_specs(env, seed=seed)
-        except RuntimeError as e:  # re-raised from here: formatting torchrl's deep traceback costs ~0.5 s
+        except RuntimeError as e:  # re-raised from here: formatting torchrl's deep traceback is slow
             raise RuntimeError(f"seed {seed}: {e}") from None
 
 

@@ -88,7 +88,8 @@ def test_refuses_next_step_autoreset():
 
 @pytest.mark.parametrize("env_id", ["CartPole-v1", "InvertedPendulum-v5"])
 def test_building_an_env_makes_the_random_draws_gymwrapper_made(env_id):
-    """So every seed gives, bit for bit, the run it gave with GymWrapper (the README's seed-by-seed figures)."""
+    """So every seed gives, bit for bit, the run it gave with GymWrapper (the seed-by-seed final returns of
+    tests/recipes/test_final_returns.py)."""
     from torchrl.envs import GymWrapper
 
     torch.manual_seed(0)

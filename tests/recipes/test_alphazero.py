@@ -160,11 +160,11 @@ def test_presets_follow_the_game():
     assert alphazero.Config(board_size=8).env_family() == "gomoku"
 
 
-@pytest.mark.slow  # about 2.5 minutes on this machine
+@pytest.mark.slow  # a whole default run
 def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tmp_path):
-    """The tic-tac-toe preset's defaults (25k self-play positions), seed 0. Measured on seeds 0-3 (README): the final
-    network with 64 simulations lost none of 72 games against perfect play from every first move, both colours, and
-    its raw value had the minimax value's sign on 95.4-96.5% of the reachable decided positions."""
+    """The tic-tac-toe preset's defaults (25k self-play positions), seed 0. On each of seeds 0-3 the final network
+    with 64 simulations lost no game against perfect play from every first move, both colours, and its raw value
+    had the minimax value's sign on more of the reachable decided positions than the bar asks."""
     s = alphazero.train(alphazero.Config(board_size=3, win_length=3, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
@@ -172,12 +172,11 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
     assert s["final_eval_win_rate_vs_random"] >= 0.7  # a perfect player draws some games against a random one
 
 
-@pytest.mark.slow  # about 4 minutes on this machine
+@pytest.mark.slow  # a whole default run
 def test_small_gomoku_from_scratch_beats_plain_mcts_with_as_many_simulations(local_ray, tmp_path):
     """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (30k self-play positions), seed 0: the final network
     with 32 simulations against plain MCTS with 32 random-rollout simulations, 50 games, colours alternating.
-    Measured on seeds 0-4 (README): won 88 / 80 / 90 / 86 / 84% (and 98-100% against a random player), in
-    3.7-4.4 minutes each."""
+    Each of seeds 0-4 won more than the bars below ask, against both opponents."""
     s = alphazero.train(alphazero.Config(board_size=6, win_length=4, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["final_eval_win_rate_vs_mcts"] >= 0.7, s["eval_extras_history"]

@@ -4,10 +4,12 @@ What is asserted is what a user keeps: ``final_eval_return``, the mean of 10 det
 network the run ends with, at the recipe's default budget, against the task's threshold (CartPole-v1 475,
 InvertedPendulum-v5 900; recipes/common/solved.py: threshold). Each run is the default
 run of its seed, so on the machine that measured the table below (the one CI runs on) it gives the final
-evaluation measured for that seed, bit for bit. Another CPU may round differently and end elsewhere: the
-2026-12-16 machine, for one, ended REINFORCE seed 1 at 500 where this one ends it at 470.4.
+evaluation measured for that seed, bit for bit. Another CPU may round differently and end elsewhere (one has
+ended a REINFORCE seed on the other side of the threshold), which is why the assertion is the threshold, not
+the measured value.
 
-The seeds were measured with ``python -m benchmarks.final_returns`` (final evaluation per seed, README tables).
+The seeds were measured with ``python -m benchmarks.final_returns`` (final evaluation per seed,
+docs/results/final_returns.json).
 CI has time for one run per recipe: recipe i of CASES runs seed i mod 5, a fixed rotation, so the seeds tested
 cover 0-4 and none was picked for its result.
 """
@@ -18,7 +20,7 @@ import pytest
 
 from recipes.common.solved import threshold
 
-# (recipe, env): final evaluation returns measured with the defaults, by seed (README, "What a default run ends with")
+# (recipe, env): final evaluation returns measured with the defaults, by seed (docs/results/final_returns.json)
 CASES = {
     ("linear_q", "CartPole-v1"): {0: 488.4, 1: 489.1, 2: 490.5, 3: 470.0, 4: 500},
     ("linear_mc", "CartPole-v1"): {0: 500, 1: 500, 2: 492.8, 3: 500, 4: 500},

@@ -1,7 +1,7 @@
 """Chapter 6 (linear Q-learning, linear MC control) and 7.3 (neural policy evaluation) through train(Config(...)).
 
 Smoke runs use tiny budgets; the learning checks (some marked slow) use the recipes' own settings, with
-tolerances from measured seeds (numbers in the comments).
+tolerances set above what the measured seeds showed (the comments say how).
 """
 
 import json
@@ -109,10 +109,9 @@ def test_linear_mc_service_dog_smoke(quiet):
 
 @pytest.mark.slow
 def test_linear_mc_service_dog_reaches_v_star(quiet):
-    # Measured V at 10000 episodes (mean of 10 runs), book features one-hot(s) ⊕ one-hot(a), seeds 0/1/2:
-    #   room1 6.04/6.00/5.99, room2 7.91/7.87/7.89, room3 10.00 ×3, outside 6.96/6.89/6.96
-    #   (largest gap to V*: 0.31, outside; ε stays 0.05, so the values are those of the ε-greedy policy).
-    # The book's procedure re-run (its agent carries on across runs; 3 seeds): 6.01, 7.89, 10.0, 6.97. About 13 s.
+    # V at 10000 episodes (mean of 10 runs), book features one-hot(s) ⊕ one-hot(a): ε stays 0.05, so the values
+    # are those of the ε-greedy policy, a little below V* (most of all outside), as the book's procedure re-run
+    # ends too; the bar is above the largest gap seen on seeds 0-2.
     s = linear_mc.train(linear_mc.Config(env="service-dog", **quiet))
     assert max_error(s["values"], V_STAR) < 0.5
     assert s["policy"] == {"room1": "go_to_room2", "room2": "go_to_room3", "room3": "search", "outside": "go_inside"}
@@ -135,8 +134,8 @@ def test_nn_policy_evaluation_gymnasium_smoke(quiet):
 
 @pytest.mark.slow
 def test_nn_policy_evaluation_matches_exact_v_pi(quiet):
-    # Measured max_s |V(s; θ) − V_π(s)| with the defaults (10000 episodes, 3000 updates), seeds 0-4:
-    #   0.060, 0.143, 0.123, 0.041, 0.148. About 7 s.
+    # max_s |V(s; θ) − V_π(s)| with the defaults (10000 episodes, 3000 updates) is Monte Carlo noise of the
+    # sample: the bar is about twice the largest seen on seeds 0-4.
     s = nn_policy_evaluation.train(nn_policy_evaluation.Config(**quiet))
     assert max_error(s["values"], V_RANDOM) < 0.3
     assert max_error(s["exact"], V_RANDOM) < 1e-3

@@ -91,9 +91,9 @@ def test_montezuma_preset_smoke_reports_rooms_visited(quiet, tmp_path):
     assert out["recipe"] == "ppo_rnd" and out["mean_rooms_visited"] >= 1
 
 
-# The demonstration (measured: benchmarks/deep_sea.py, README chapter 13). DeepSea 16: PPO + RND's final evaluation
-# is optimal on every seed measured, first solved within 10-30k frames; plain PPO with its defaults never once
-# reaches the reward in 160k. The budget keeps a 2× margin over the slowest RND seed measured.
+# The demonstration (benchmarks/deep_sea.py, docs/results/deep_sea.jsonl). DeepSea 16: PPO + RND's final evaluation
+# is optimal on every seed measured; plain PPO with its defaults never reaches the reward, even with a longer
+# budget. The budget here is twice what the slowest RND seed measured needed to first solve it.
 DEMO_SIZE, DEMO_BUDGET = 16, 60_000
 
 

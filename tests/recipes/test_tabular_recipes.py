@@ -1,6 +1,7 @@
 """Each Part I recipe through train(Config(...)): the book's numbers, learning with measured margins.
 
-Tolerances come from 5 seeds × 100 runs at the same budgets (measured max deviation in brackets).
+Tolerances come from 5 seeds × 100 runs at the same budgets: each is set well above the largest deviation those
+seeds showed (the comments say by how much), so a seed change does not fail it and a broken update does.
 """
 
 import json
@@ -68,7 +69,7 @@ def test_deterministic_frozenlake_8x8_by_env_kwargs(quiet):
 
 @pytest.mark.slow
 def test_mc_policy_evaluation_methods(tmp_path):
-    # measured max |error| over 5 seeds: first-visit 0.025, every-visit 0.024, incremental Q 0.036
+    # about three times the largest error over 5 seeds, for each method
     for method, tol in (("first-visit", 0.08), ("every-visit", 0.08)):
         s = mc_policy_evaluation.train(mc_policy_evaluation.Config(method=method, run_dir=str(tmp_path / method),
                                                                    logger="none", quiet=True))
@@ -82,7 +83,7 @@ def test_mc_policy_evaluation_methods(tmp_path):
 
 def test_mc_control_learns_pi_star(quiet):
     s = mc_control.train(mc_control.Config(num_episodes=(10, 1000), **quiet))
-    # measured max |V − V*| over the rooms, 5 seeds: 0.057; outside is rarely visited under GLIE (book: same)
+    # over twice the largest gap over the rooms on 5 seeds; outside is rarely visited under GLIE (book: same)
     assert close(s["values"], {k: V_STAR[k] for k in ("room1", "room2", "room3")}, 0.15)
     rooms = ("room1", "room2", "room3")
     assert {k: s["policy"][k] for k in rooms} == {k: PI_STAR[k] for k in rooms}
@@ -92,23 +93,24 @@ def test_mc_control_learns_pi_star(quiet):
 
 def test_td0_policy_evaluation(quiet):
     s = td0_policy_evaluation.train(td0_policy_evaluation.Config(num_updates=(20000,), **quiet))
-    assert close(s["values"], V_RANDOM, 0.15)  # measured max |error| over 5 seeds: 0.068
+    assert close(s["values"], V_RANDOM, 0.15)  # about twice the largest error over 5 seeds
 
 
 def test_n_step_td_policy_evaluation(quiet):
     s = td0_policy_evaluation.train(td0_policy_evaluation.Config(n=3, num_updates=(20000,), **quiet))
-    assert close(s["values"], V_RANDOM, 0.4)  # measured max |error| over 5 seeds: 0.19
+    assert close(s["values"], V_RANDOM, 0.4)  # about twice the largest error over 5 seeds
 
 
 def test_q_learning_reaches_v_star_at_20000_updates(quiet):
     s = q_learning.train(q_learning.Config(num_updates=(20000,), **quiet))
-    assert close(s["values"], V_STAR, 0.05), s["values"]  # the issue's bar; measured over 5 seeds: 0.0007
+    assert close(s["values"], V_STAR, 0.05), s["values"]  # the issue's bar, far above the error of any seed
     assert s["policy"] == PI_STAR
 
 
 def test_sarsa(quiet):
     s = sarsa.train(sarsa.Config(num_updates=(20000,), **quiet))
-    # on-policy with ε > 0: measured max |V − V*| over the rooms, 5 seeds: 0.18; outside ≈ 5.5 at this budget
+    # on-policy with ε > 0, V stays below V*: the bar is above the largest gap over the rooms on 5 seeds, and
+    # outside, far below V* at this budget, is left out
     assert close(s["values"], {k: V_STAR[k] for k in ("room1", "room2", "room3")}, 0.3)
     assert s["policy"] == PI_STAR
 
@@ -116,7 +118,7 @@ def test_sarsa(quiet):
 def test_n_step_sarsa_larger_n_is_closer_to_v_star(quiet):
     s = n_step_sarsa.train(n_step_sarsa.Config(**quiet))
     err = [sum(abs(s["per_n"][str(n)]["1000"]["values"][k] - v) for k, v in V_STAR.items()) for n in (1, 2, 3, 5)]
-    # measured over 5 seeds: ≈ 19.6, 14.3, 11.7, 10.95; the smallest step (3 → 5) was 0.5
+    # each step of n must cut the error by a margin well under the smallest step seen over 5 seeds (3 → 5)
     assert all(err[i + 1] < err[i] - 0.2 for i in range(3)), err
 
 
