@@ -9,17 +9,19 @@ Each side is one run of the recipe with its preset for the game, --frames self-p
 the end (2 games, no GNU Go), local Ray; the sides alternate over --repeats. Printed per side: positions/s over
 the run (Ray start-up and the evaluation included), each actor's own rate while playing, learner steps/s while
 learning, and how long the learner waited for a round. Results are appended to
-benchmarks/out/alphazero_throughput.jsonl. Never run in CI.
+docs/results/alphazero_throughput.jsonl (the runs' directories under benchmarks/out/runs). Never run
+in CI.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from pathlib import Path
 
-OUT = Path(__file__).resolve().parent / "out" / "alphazero_throughput.jsonl"
+from benchmarks.common import RESULTS, ROOT, append_rows, command_line
+
+OUT = RESULTS / "alphazero_throughput.jsonl"
+RUNS = ROOT / "benchmarks" / "out" / "runs"
 
 
 def run_side(args, actors: int, repeat: int) -> dict:
@@ -28,7 +30,7 @@ def run_side(args, actors: int, repeat: int) -> dict:
     cfg = alphazero.Config(env=args.env, board_size=args.board_size, win_length=args.win_length, num_actors=actors,
                            total_frames=args.frames, eval_every=args.frames, checkpoint_every=args.frames,
                            eval_games=2, gnugo_level=(-1,), seed=repeat, logger="none", quiet=True,
-                           run_dir=str(OUT.parent / "runs"
+                           run_dir=str(RUNS
                                        / f"alphazero-{args.env}{args.board_size}-a{actors}-r{repeat}"))
     t0 = time.perf_counter()
     s = alphazero.train(cfg)
@@ -39,7 +41,7 @@ def run_side(args, actors: int, repeat: int) -> dict:
             "learner_steps": s["learner_steps"], "learner_steps_per_s": s["learner_steps_per_s"],
             "round_wait_ms": s["round_wait_ms"], "net": f"{cfg.num_blocks}x{cfg.filters}",
             "simulations": cfg.num_simulations, "games_per_actor": cfg.games_per_actor, "batch_size": cfg.batch_size,
-            "date": time.strftime("%Y-%m-%d %H:%M")}
+            }
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
@@ -55,13 +57,12 @@ def main(argv: list[str] | None = None) -> list[dict]:
 
     configure_process()
     rows = []
-    OUT.parent.mkdir(parents=True, exist_ok=True)
+    command = command_line("benchmarks.alphazero_throughput", argv)
     for r in range(args.repeats):
         for a in args.actors if r % 2 == 0 else args.actors[::-1]:
             row = run_side(args, a, r)
             rows.append(row)
-            with OUT.open("a") as f:
-                f.write(json.dumps(row) + "\n")
+            append_rows(OUT, [row], command)
             print(f"{a} actor(s): {row['positions_per_s']:.0f} positions/s over {row['wall_s']:.0f} s "
                   f"(each actor while playing: {row['actor_positions_per_s']}), learner "
                   f"{row['learner_steps_per_s']} steps/s of {row['batch_size']}, waited {row['round_wait_ms']:.0f} ms "

@@ -7,17 +7,18 @@ against a random player, with the run's own search settings (and without --settl
 θ₀ is an untrained network of the run's sizes (``make_network``, initialised under the run's seed), a reference
 that never drifts. It matters where random play is no measure: on Go with --settle, even θ₀'s search beats a random
 player, which fills its own eyes. Colours alternate (black in the first half of each match); a draw scores ½.
-The matches are recipes.alphazero.vs_initial; their scores are appended to benchmarks/out/alphazero_vs_initial.jsonl.
+The matches are recipes.alphazero.vs_initial; their scores are appended to docs/results/alphazero_vs_initial.jsonl.
 Never run in CI.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-OUT = Path(__file__).resolve().parent / "out" / "alphazero_vs_initial.jsonl"
+from benchmarks.common import RESULTS, append_rows, command_line
+
+OUT = RESULTS / "alphazero_vs_initial.jsonl"
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -36,10 +37,7 @@ def main(argv: list[str] | None = None) -> dict:
     from recipes import alphazero
 
     row = alphazero.vs_initial(args.run_dir, args.games, args.simulations, args.seed)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("a") as f:
-        f.write(json.dumps(row) + "\n")
+    append_rows(Path(args.out), [row], command_line("benchmarks.alphazero_vs_initial", argv))
     return row
 
 

@@ -13,13 +13,12 @@ stacks against the stream, times ``sample()`` of batches of 32, and prints PASS/
 resident memory, i.e. the process's peak RSS minus its RSS just before the buffer was made, below 8 GB (8e9
 bytes). It also says whether the whole process stayed below 8 GB: that includes ~0.78 GB of torch and torchrl
 (code and their own heap) that any training process carries anyway.
-Results also go to ``benchmarks/out/atari_replay_memory.json``.
+Results also go to ``docs/results/atari_replay_memory.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
@@ -28,12 +27,13 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
+from benchmarks.common import RESULTS, command_line, write_results
 from modules.frame_replay import FrameStackReplay
 from recipes.common.config import configure_process
 
 STACK, H, W, ACTIONS = 4, 84, 84, 6
 GOAL_BYTES = 8e9
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "atari_replay_memory.json"
+DEFAULT_OUT = RESULTS / "atari_replay_memory.json"
 
 
 def proc_status() -> dict[str, int]:
@@ -192,9 +192,7 @@ def main(argv: list[str] | None = None) -> dict:
           f"vs goal < {gb(GOAL_BYTES).strip()}; whole process peak RSS {gb(end['VmHWM']).strip()} "
           f"({'under' if result['process_under_goal'] else 'OVER'} 8 GB; {gb(base['VmRSS']).strip()} of it "
           f"before the buffer existed)")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(Path(args.out), result, command_line("benchmarks.atari_replay_memory", argv))
     return result
 
 

@@ -17,13 +17,13 @@ count agent steps (one agent step = 4 emulator frames) summed over the N envs:
   network runs every step), ``frames_per_batch`` 256, no learning: what collecting costs inside ``dqn.train``;
 * (c)  ``recipes.dqn.train`` on ALE/Pong-v5 with the book's update cadence (one update every 4 agent steps,
   batch 32, Nature CNN), ``modules/frame_replay.py``'s ``FrameStackReplay``, a short budget
-  (``--train-steps``, ``learning_starts`` 1024); its wall time is split (timers around Trainer and buffer
-  methods, as in benchmarks/dqn_speed.py) into collection, replay extend / sample, gradient updates,
+  (``--train-steps``, ``learning_starts`` 1024); its wall time is split (the run loop's phase timers and the
+  buffer's, as in benchmarks/dqn_speed.py) into collection, replay extend / sample, gradient updates,
   evaluation and checkpoint. The benchmark skips the recipe's evaluation (it records NaN) unless ``--eval``.
 
 (a), (a') and (b) are timed in ``--rounds`` interleaved rounds (median reported); (b') and (c) once. A last
 table times the pieces of (c) (policy forward, replay extend / sample, loss, one update) with micro-benchmarks.
-torch uses one thread. Results: tables on stdout and ``benchmarks/out/atari_speed.json``.
+torch uses one thread. Results: tables on stdout and ``docs/results/atari_speed.json``.
 """
 
 from __future__ import annotations
@@ -46,16 +46,15 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from benchmarks.common import fmt, loadavg, log, source_state, write_results
-from benchmarks.dqn_speed import (RECIPE_FILES, checkpoint_inside, instrumented_trainer, recipe_keys, time_alternating,
-                                  time_per_call, timed_make_buffer)
+from benchmarks.common import (PhaseProbe, command_line, default_out, fmt, loadavg, log, source_state,
+                               time_alternating, time_per_call, write_results)
+from benchmarks.dqn_speed import RECIPE_FILES, recipe_keys, timed_make_buffer
 from envs.gym_envs import atari_env, make_gym_env, require_discrete
 from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
 
 ENV_ID = "ALE/Pong-v5"
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "atari_speed.json"
 perf = time.perf_counter
 
 
@@ -150,16 +149,18 @@ def time_collector(env, num_actions: int, frames_per_batch: int, batches: int) -
 # =====================================================================================================
 @contextmanager
 def without_evaluation(skip: bool):
-    """The Trainer's evaluations become a NaN entry (a Pong game takes seconds and is not what is measured)."""
-    orig = learning.Trainer._evaluate
+    """dqn.train's evaluator scores NaN without playing (a Pong game takes seconds and is not what is measured)."""
+    orig = dqn.ReturnEvaluator
     if skip:
-        def _evaluate(self):
-            self.eval_history.append((self.frames, float("nan")))
-        learning.Trainer._evaluate = _evaluate
+        class SkippedEvaluation(orig):
+            def __call__(self, k: int) -> dict:
+                return {"return": float("nan")}
+
+        dqn.ReturnEvaluator = SkippedEvaluation
     try:
         yield
     finally:
-        learning.Trainer._evaluate = orig
+        dqn.ReturnEvaluator = orig
 
 
 def train_config(args) -> dqn.Config:
@@ -171,16 +172,16 @@ def train_config(args) -> dqn.Config:
 
 
 def run_train(cfg: dqn.Config, evaluate: bool) -> dict:
-    probe = dict(generator=0.0, body=0.0, eval=0.0, checkpoint=0.0, plot=0.0, extend=0.0, sample=0.0, stamps=[])
+    probe, buffer_timers = PhaseProbe(), dict(extend=0.0, sample=0.0)
     with tempfile.TemporaryDirectory(prefix="atari_speed_") as tmp:
         run_cfg = dataclasses.replace(cfg, run_dir=str(Path(tmp) / "run"), logger="none", quiet=True)
-        with instrumented_trainer(probe), without_evaluation(not evaluate):
-            summary = dqn.train(run_cfg, make_buffer=timed_make_buffer(probe))
+        with learning.listen_phases(probe), without_evaluation(not evaluate):
+            summary = dqn.train(run_cfg, make_buffer=timed_make_buffer(buffer_timers))
     wall = float(summary["wall_time_s"])
     frames = int(summary["frames"])
-    timers = dict(collect=probe["generator"] - probe["eval"] - checkpoint_inside(probe, cfg), extend=probe["extend"],
-                  sample=probe["sample"], update=probe["body"] - probe["extend"] - probe["sample"],
-                  eval=probe["eval"], checkpoint_plot=probe["checkpoint"] + probe["plot"])
+    timers = dict(collect=probe.get("collect"), extend=buffer_timers["extend"], sample=buffer_timers["sample"],
+                  update=probe.get("update") - buffer_timers["extend"] - buffer_timers["sample"],
+                  eval=probe.get("evaluate"), checkpoint_plot=probe.get("checkpoint") + probe.get("plot"))
     # after learning_starts every frame costs its collection and extend plus its share of the updates
     learn_frames = max(1, frames - cfg.frames_per_batch * math.ceil(cfg.learning_starts / cfg.frames_per_batch))
     s_per_step = (timers["collect"] + timers["extend"]) / frames + (timers["update"] + timers["sample"]) / learn_frames
@@ -307,9 +308,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--quick", action="store_true",
                    help="smoke check: 2 envs, tiny budgets, < 30 s; the numbers mean nothing")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default docs/results/atari_speed.json; --quick: benchmarks/out/)")
     args = p.parse_args(argv)
     given = argv if argv is not None else sys.argv[1:]
+    if args.out is None:
+        args.out = default_out("atari_speed.json", args.quick)
     if args.quick:
         quick = {"--num-envs": ("num_envs", 2), "--steps": ("steps", 15), "--rounds": ("rounds", 1),
                  "--collector-batches": ("collector_batches", 1), "--frames-per-batch": ("frames_per_batch", 32),
@@ -436,7 +440,7 @@ def main(argv: list[str] | None = None) -> dict:
     if train is not None:
         out["ratio_to_raw"]["c"] = train["sps"] / base
         out["ratio_to_raw"]["c_learning_phase"] = train["learning_phase_sps"] / base
-    write_results(args.out, out)
+    write_results(args.out, out, command_line("benchmarks.atari_speed", argv))
     return out
 
 

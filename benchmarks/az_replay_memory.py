@@ -7,13 +7,12 @@ Fills ``position_buffer`` (modules/az_data.py) with positions of real random Go 
 boards as int8, π as float16, z; the 17 float planes are built only for a sampled batch), in chunks, then samples
 and augments a batch of 1024 (the book's Go batch) and times it. Prints the process's resident memory before the
 buffer and at its peak (VmRSS/VmHWM from /proc/self/status), and PASS/FAIL for the goal: the peak RSS of the whole
-process below 2 GB (2e9 bytes). Results also go to benchmarks/out/az_replay_memory.json.
+process below 2 GB (2e9 bytes). Results also go to docs/results/az_replay_memory.json.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
@@ -21,12 +20,13 @@ import numpy as np
 import torch
 
 from benchmarks.atari_replay_memory import gb, proc_status
+from benchmarks.common import RESULTS, command_line, write_results
 from envs.board import Go
 from modules.az_data import augment, position_buffer, positions
 from recipes.common.config import configure_process
 
 GOAL_BYTES = 2e9
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "az_replay_memory.json"
+DEFAULT_OUT = RESULTS / "az_replay_memory.json"
 
 
 def random_positions(game: Go, rng: np.random.Generator, count: int):
@@ -83,8 +83,7 @@ def main(argv: list[str] | None = None) -> dict:
           f"{result['sample_augment_1024_ms']} ms; filled in {fill_s:.0f} s")
     print(f"{'PASS' if result['pass'] else 'FAIL'}: peak RSS of the whole process "
           f"{'<' if result['pass'] else '>='} {gb(GOAL_BYTES)}")
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2) + "\n")
+    write_results(args.out, result, command_line("benchmarks.az_replay_memory", argv))
     return result
 
 

@@ -11,7 +11,7 @@ Methods, each at its recipe's defaults on ``--env deep-sea --size N`` with the s
 A run is evaluated every 5,000 frames (10 deterministic episodes); "frames to solve" is the first evaluation at
 ≥ 0.9 (the optimal return is 0.99, any policy that misses the reward scores ≤ 0). The final evaluation is what a
 user gets. The budget is ``--frames-per-size`` × N (default 20,000 × N). Results are appended, one JSON line per
-run, to benchmarks/out/deep_sea.jsonl. Never run in CI.
+run, to docs/results/deep_sea.jsonl (--report draws docs/images/deep_sea.png). Never run in CI.
 """
 
 from __future__ import annotations
@@ -22,10 +22,10 @@ import json
 import time
 from pathlib import Path
 
-from benchmarks.common import fmt_range, loadavg, log
+from benchmarks.common import RESULTS, ROOT, append_rows, command_line, fmt_range, loadavg, log
 
-OUT = Path("benchmarks/out/deep_sea.jsonl")
-PNG = Path("benchmarks/out/deep_sea.png")
+OUT = RESULTS / "deep_sea.jsonl"
+PNG = ROOT / "docs" / "images" / "deep_sea.png"
 SOLVED = 0.9
 METHODS = {"ppo": ("ppo", {}), "ppo_rnd": ("ppo_rnd", {}), "ppo_rnd_no_int": ("ppo_rnd", {"c_int": 0.0})}
 
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> None:
     from recipes.common.config import configure_process
 
     configure_process()
-    OUT.parent.mkdir(parents=True, exist_ok=True)
+    command = command_line("benchmarks.deep_sea", argv)
     run_root = Path("runs/benchmarks/deep_sea")
     for size in args.sizes:
         for method in args.methods:
@@ -106,8 +106,7 @@ def main(argv: list[str] | None = None) -> None:
                 row = run_one(method, size, seed, args.frames_per_size * size, run_root)
                 log(f"{method} N={size} seed {seed}: solved at {row['frames_to_solve']}, final "
                     f"{row['final_eval_return']:.2f} ({row['wall_s']:.0f} s)")
-                with OUT.open("a") as f:
-                    f.write(json.dumps(row) + "\n")
+                append_rows(OUT, [row], command)
 
 
 if __name__ == "__main__":

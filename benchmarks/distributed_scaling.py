@@ -34,7 +34,10 @@ from pathlib import Path
 
 import torch
 
-OUT = Path(__file__).resolve().parent / "out" / "distributed_scaling"
+from benchmarks.common import RESULTS, ROOT, append_rows, command_line
+
+OUT = RESULTS  # rows appended to distributed_scaling_<env>.jsonl here
+RUNS = ROOT / "benchmarks" / "out" / "distributed_scaling" / "runs"
 
 
 TARGETS = {"HalfCheetah-v5": 3000.0, "CartPole-v1": 475.0}
@@ -53,7 +56,7 @@ def run_side(name: str, env: str, frames: int, actors: int, envs_per_actor: int,
     from recipes import distributed_ppo, ppo
 
     common = dict(env=env, seed=seed, total_frames=frames, logger="none", quiet=True,
-                  run_dir=str(OUT / "runs" / f"{name.replace('/', '-')}-seed{seed}"),
+                  run_dir=str(RUNS / f"{name.replace('/', '-')}-seed{seed}"),
                   eval_every=eval_every or (frames // 2 if quick else frames // 4),
                   eval_episodes=2 if quick else 10, checkpoint_every=frames)
     t0 = time.perf_counter()
@@ -98,7 +101,12 @@ def project(row: dict, envs_per_actor: int, rollout_len: int, counts=(1, 2, 4, 1
     return {n: round(n * envs_per_actor * rollout_len / (t_roll + n * (learn_1 + bcast_1)), 1) for n in counts}
 
 
-def main() -> None:
+def result_file(env: str) -> Path:
+    """docs/results/distributed_scaling_<env>.jsonl, e.g. distributed_scaling_halfcheetah.jsonl for HalfCheetah-v5."""
+    return OUT / f"distributed_scaling_{env.split('/')[-1].split('-v')[0].lower()}.jsonl"
+
+
+def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="HalfCheetah-v5")
     p.add_argument("--frames", type=int, default=100_352, help="env frames per side (whole batches)")
@@ -112,14 +120,13 @@ def main() -> None:
                    "of --frames)")
     p.add_argument("--target", type=float, default=None, help="the return whose first evaluation at or above it "
                    "times a side (default: HalfCheetah-v5 3000, CartPole-v1 475)")
-    args = p.parse_args()
+    args = p.parse_args(argv)
     target = args.target if args.target is not None else TARGETS.get(args.env)
     torch.set_num_threads(1)
     from recipes import ppo
 
     rollout_len = ppo.Config(env=args.env).rollout_len
     biggest = max(args.actors)
-    OUT.mkdir(parents=True, exist_ok=True)
     rows = []
     sides = side_names(args.actors, args.learners)
     for rep in range(args.repeats):
@@ -130,9 +137,7 @@ def main() -> None:
                            learners)
             rows.append(row)
             print(json.dumps({k: v for k, v in row.items() if k != "actors"}), flush=True)
-    with (OUT / f"{args.env}.jsonl").open("a") as f:
-        for row in rows:
-            f.write(json.dumps(row) + "\n")
+    append_rows(result_file(args.env), rows, command_line("benchmarks.distributed_scaling", argv))
     print(f"\n{'side':<10} {'frames/s':>9} {'wall s':>8} {'final':>8} {'best':>8} {'to ' + str(target):>16} "
           f"{'learner ms':>11} {'wait ms':>8} {'bcast ms':>9}")
     for r in rows:

@@ -11,8 +11,8 @@ change in the machine's load hits every side alike):
   ``CollectorSource``) over a ``VecGymEnv``'d gymnasium
   ``SyncVectorEnv``, ``QValueActor`` + ``EGreedyModule``, ``TensorDictReplayBuffer``, ``DQNLoss``,
   ``HardUpdate``, and the shared Trainer (evaluation, checkpoint at 50k frames and at the end, learning-curve
-  plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer / buffer methods (timers
-  only) to split that time up and to stamp each evaluation with its wall time.
+  plot). Its summary gives frames and wall time; the run loop's phase hooks (``learning.listen_phases``) and
+  the buffer's extend/sample wrapped (timers only) split that time up and stamp each evaluation.
 * plain (N envs): the same algorithm in plain PyTorch + gymnasium, written here: a ``SyncVectorEnv`` of N envs
   with SAME_STEP autoreset (the true s' of a finished episode comes from ``info["final_obs"]``), a NumPy ring
   buffer sampled through torch views, the same MLP, Adam, minibatch, ε schedule, target sync, γ, gradient clip
@@ -32,7 +32,7 @@ the per-seed ratios). A second table splits the real runs' wall time; a third ti
 policy forward, replay extend and sample, loss, one gradient update) on both sides with micro-benchmarks, plus
 a few one-change variants of ours; a last one estimates the cost of 1000 frames from the pieces.
 ``--pieces-only`` runs just the micro-benchmarks (half a minute).
-torch uses one thread. Results: tables on stdout and ``benchmarks/out/dqn_speed.json``.
+torch uses one thread. Results: tables on stdout and ``docs/results/dqn_speed.json``.
 """
 
 from __future__ import annotations
@@ -44,11 +44,9 @@ import math
 import os
 import platform
 import random
-import statistics
 import sys
 import tempfile
 import time
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
@@ -57,15 +55,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state, write_results,
-                               true_next_obs)
+from benchmarks.common import (PhaseProbe, command_line, default_out, fmt, fmt_range, fmt_x, load_1min, loadavg, log,
+                               median, plain_vec_env, source_state, summarise, time_alternating, time_per_call,
+                               true_next_obs, write_results)
 from modules.exploration import decay_epsilon
 from recipes.common.config import configure_process
 from recipes import dqn
 from recipes.common import learning
 
 TARGET_RETURN = 475.0
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "dqn_speed.json"
 # --quick: only the budget shrinks; every other option keeps its recipe default
 QUICK_OVERRIDES = dict(total_frames=1536, learning_starts=512, eval_every=768, epsilon_decay_frames=512)
 PIECE_REPEATS, QUICK_PIECE_REPEATS = 5, 2
@@ -88,11 +86,6 @@ def plain_q_net(obs_dim: int, num_actions: int, hidden: tuple[int, ...]) -> nn.S
         d = h
     layers.append(nn.Linear(d, num_actions))
     return nn.Sequential(*layers)
-
-
-def plain_vec_env(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv([lambda: gym.make(env_id)] * n,
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
 class RingBuffer:
@@ -253,56 +246,9 @@ def plain_train(cfg: dqn.Config, num_envs: int, target_return: float) -> dict:
 
 
 # =====================================================================================================
-# Ours: recipes.dqn.train with timers around a few Trainer and buffer methods
+# Ours: recipes.dqn.train, timed by the run loop's phase hooks and buffer timers
 # =====================================================================================================
-@contextmanager
-def instrumented_trainer(probe: dict):
-    """Times Trainer's evaluations, checkpoints, plot, and the collector (the generator) vs the loop body."""
-    T = learning.Trainer
-    orig = dict(batches=T.batches, _evaluate=T._evaluate, save=T.save, plot=T.plot)
-
-    def batches(self, collector):
-        gen = orig["batches"](self, collector)
-        while True:
-            t = perf()
-            try:
-                data = next(gen)
-            except StopIteration:
-                probe["generator"] += perf() - t
-                return
-            probe["generator"] += perf() - t
-            t = perf()
-            yield data
-            probe["body"] += perf() - t
-
-    def _evaluate(self):
-        t = perf()
-        orig["_evaluate"](self)
-        probe["eval"] += perf() - t
-        frames, ret = self.eval_history[-1]
-        probe["stamps"].append(dict(frames=frames, ret=ret, wall_s=self.wall_time_s, eval_s=probe["eval"]))
-
-    def save(self):
-        t = perf()
-        out = orig["save"](self)
-        probe["checkpoint"] += perf() - t
-        return out
-
-    def plot(self):
-        t = perf()
-        out = orig["plot"](self)
-        probe["plot"] += perf() - t
-        return out
-
-    T.batches, T._evaluate, T.save, T.plot = batches, _evaluate, save, plot
-    try:
-        yield probe
-    finally:
-        for name, f in orig.items():
-            setattr(T, name, f)
-
-
-def timed_make_buffer(probe: dict) -> Callable:
+def timed_make_buffer(timers: dict) -> Callable:
     """dqn.make_buffer, with timers around extend and sample."""
 
     def make(cfg, run_dir):
@@ -313,7 +259,7 @@ def timed_make_buffer(probe: dict) -> Callable:
             def timed(*args, _method=method, _name=name, **kwargs):
                 t = perf()
                 out = _method(*args, **kwargs)
-                probe[_name] += perf() - t
+                timers[_name] += perf() - t
                 return out
 
             setattr(buffer, name, timed)
@@ -323,78 +269,30 @@ def timed_make_buffer(probe: dict) -> Callable:
 
 
 def ours_train(cfg: dqn.Config, target_return: float) -> dict:
-    probe = dict(generator=0.0, body=0.0, eval=0.0, checkpoint=0.0, plot=0.0, extend=0.0, sample=0.0, stamps=[])
+    probe, buffer_timers = PhaseProbe(), dict(extend=0.0, sample=0.0)
     with tempfile.TemporaryDirectory(prefix="dqn_speed_") as tmp:
         run_cfg = dataclasses.replace(cfg, run_dir=str(Path(tmp) / "run"), logger="none", quiet=True)
-        with instrumented_trainer(probe):
-            summary = dqn.train(run_cfg, make_buffer=timed_make_buffer(probe))
+        with learning.listen_phases(probe):
+            summary = dqn.train(run_cfg, make_buffer=timed_make_buffer(buffer_timers))
     wall = float(summary["wall_time_s"])
-    # the checkpoints at checkpoint_every run inside the generator; the final one and the plot in finish()
-    timers = dict(collect=probe["generator"] - probe["eval"] - checkpoint_inside(probe, cfg), extend=probe["extend"],
-                  sample=probe["sample"], update=probe["body"] - probe["extend"] - probe["sample"],
-                  eval=probe["eval"], checkpoint_plot=probe["checkpoint"] + probe["plot"])
-    out = summarise(summary["frames"], wall, [tuple(x) for x in summary["eval_history"]], probe["stamps"], timers,
+    timers = dict(collect=probe.get("collect"), extend=buffer_timers["extend"], sample=buffer_timers["sample"],
+                  update=probe.get("update") - buffer_timers["extend"] - buffer_timers["sample"],
+                  eval=probe.get("evaluate"), checkpoint_plot=probe.get("checkpoint") + probe.get("plot"))
+    out = summarise(summary["frames"], wall, [tuple(x) for x in summary["eval_history"]], probe.stamps, timers,
                     summary["updates"], target_return)
     out["recipe_sps"] = summary["sps"]
     return out
 
 
-def checkpoint_inside(probe: dict, cfg: dqn.Config) -> float:
-    """The part of the checkpoint time spent inside the collector generator (all but the final save)."""
-    n_inside = max(0, math.ceil(cfg.total_frames / cfg.checkpoint_every) - 1)
-    return probe["checkpoint"] * n_inside / (n_inside + 1)
-
-
-# =====================================================================================================
-# Both: the summary
-# =====================================================================================================
-def summarise(frames: int, wall: float, history: list, stamps: list, timers: dict, updates: int,
-              target_return: float) -> dict:
-    first = next((s for s in stamps if s["ret"] >= target_return), None)
-    evals = [r for _, r in history]
-    return dict(
-        frames=int(frames), wall_s=wall, sps=frames / wall, sps_excl_eval=frames / max(wall - timers["eval"], 1e-9),
-        updates=int(updates), best_eval_return=max(evals) if evals else None,
-        final_eval_return=evals[-1] if evals else None, eval_history=history,
-        frames_to_target=first["frames"] if first else None, wall_s_to_target=first["wall_s"] if first else None,
-        train_s_to_target=first["wall_s"] - first["eval_s"] if first else None, timers=timers)
-
-
 # =====================================================================================================
 # The pieces: micro-benchmarks of each side's parts, built like the recipe builds them
 # =====================================================================================================
-def time_per_call(fn: Callable, calls: int, repeats: int) -> float:
-    """Median over ``repeats`` of the mean seconds per call (after one warm-up call)."""
-    fn()
-    out = []
-    for _ in range(repeats):
-        t = perf()
-        for _ in range(calls):
-            fn()
-        out.append((perf() - t) / calls)
-    return statistics.median(out)
-
-
 def recipe_keys(data, obs_key: str):
     """A collector batch reduced to what dqn.train stores in D (its ``KEEP`` keys and the observations)."""
     keep = getattr(dqn, "KEEP", None)
     if keep is None:  # an older recipe stored everything but the collector's bookkeeping
         return data.exclude("collector")
     return data.select(*keep, obs_key, ("next", obs_key), strict=False)
-
-
-def time_alternating(fns: dict[str, Callable], calls: int, repeats: int) -> dict[str, float]:
-    """``time_per_call`` of several functions, their repeats interleaved (fair comparisons on a busy machine)."""
-    for fn in fns.values():
-        fn()
-    out = {k: [] for k in fns}
-    for _ in range(repeats):
-        for k, fn in fns.items():
-            t = perf()
-            for _ in range(calls):
-                fn()
-            out[k].append((perf() - t) / calls)
-    return {k: statistics.median(v) for k, v in out.items()}
 
 
 def pieces_ours(cfg: dqn.Config, repeats: int, scale: float) -> dict:
@@ -603,11 +501,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--pieces-only", action="store_true", help="only the micro-benchmarks (no training runs)")
     p.add_argument("--quick", action="store_true",
                    help="smoke check: 1 seed, 1536 frames, short micro-benchmarks, < 30 s; the numbers mean nothing")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default docs/results/dqn_speed.json; --quick: benchmarks/out/)")
     args = p.parse_args(argv)
     given = argv if argv is not None else sys.argv[1:]
     if args.quick and "--seeds" not in given:
         args.seeds = 1
+    if args.out is None:
+        args.out = default_out("dqn_speed.json", args.quick)
     if args.pieces_only and args.no_pieces:
         p.error("--pieces-only and --no-pieces leave nothing to run")
     if args.seeds < 1:
@@ -713,7 +614,7 @@ def main(argv: list[str] | None = None) -> dict:
                   f"{fmt_x(q['frames_to_target'])} | {fmt_x(q['wall_s_to_target'])} "
                   f"({q['seeds_both_reached']} seed{'s' if q['seeds_both_reached'] != 1 else ''}) | |")
         print()
-        print("Where the wall time of the runs goes (s, median over seeds; ours: timers around Trainer/buffer "
+        print("Where the wall time of the runs goes (s, median over seeds; ours: the run loop's phase timers, buffer "
               "methods):")
         print()
         keys = ["collect", "extend", "sample", "update", "eval", "checkpoint_plot"]
@@ -763,7 +664,7 @@ def main(argv: list[str] | None = None) -> dict:
                       python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
         labels=labels, runs=runs, summary=agg, ratios=ratios, pieces=pieces,
         per_1000_frames={s: per_1000_frames(pieces[s], base_cfg) for s in pieces})
-    write_results(args.out, out)
+    write_results(args.out, out, command_line("benchmarks.dqn_speed", argv))
     return out
 
 

@@ -9,8 +9,9 @@ Each run is the recipe's defaults (``Config(seed=k)``, plus ``--set`` options) o
 the recipe's own budget. A run's final evaluation (``final_eval_return``: the mean of 10 deterministic episodes of
 the network the run ends with) is what a user gets; it counts as solved at the task's threshold. The best and the
 mean of the last three evaluations are printed beside it. Results go, one JSON line per run, to
-benchmarks/out/final_returns/<recipe>@<env>[-<tag>].jsonl (appended, so two processes can share the seeds);
---report reads them all. Never run in CI.
+docs/results/final_returns/<recipe>@<env>[-<tag>].jsonl (appended, so two processes can share the seeds; the run
+directories under benchmarks/out/final_returns/); --report reads them all, and benchmarks.tables makes the
+README's table from them (where a task has none yet, from docs/results/final_returns.json). Never run in CI.
 """
 
 from __future__ import annotations
@@ -22,10 +23,11 @@ import statistics
 import time
 from pathlib import Path
 
-from benchmarks.common import loadavg, log
+from benchmarks.common import RESULTS, SCRATCH, append_rows, loadavg, log
 from recipes.common.solved import threshold  # the return at which a task counts as solved
 
-OUT = Path("benchmarks/out/final_returns")
+OUT = RESULTS / "final_returns"
+RUNS = SCRATCH / "final_returns" / "runs"
 
 # (recipe, env) pairs measured: every learning recipe of Parts II-III on its default env, and PPO on both.
 TASKS = [("linear_q", "CartPole-v1"), ("linear_mc", "CartPole-v1"),
@@ -103,13 +105,13 @@ def main(argv: list[str] | None = None) -> None:
         unknown = set(args.recipes) - {r for r, _ in tasks} - {f"{r}@{e}" for r, e in tasks}
         if unknown:
             p.error(f"unknown task {sorted(unknown)}; one of {sorted({r for r, _ in TASKS})} or recipe@env")
-    OUT.mkdir(parents=True, exist_ok=True)
     for recipe, env in tasks:
         for seed in args.seeds:
             path = result_file(recipe, env, args.tag)
-            row = run_one(recipe, env, seed, options, OUT / "runs" / path.stem)
-            with path.open("a") as f:
-                f.write(json.dumps(row) + "\n")
+            row = run_one(recipe, env, seed, options, RUNS / path.stem)
+            command = f"python -m benchmarks.final_returns {recipe}@{env} --seeds {seed}" + "".join(
+                f" --set {kv}" for kv in args.set) + (f" --tag {args.tag}" if args.tag else "")
+            append_rows(path, [row], command)
             log(f"{path.stem} seed {seed}: final {row['final']:.1f}, best {row['best']:.1f}, "
                 f"evals {[round(e) for e in row['evals']]}, {row['wall_s']:.0f} s")
 

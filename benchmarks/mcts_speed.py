@@ -13,22 +13,21 @@ wall time. Networks are untrained (random weights in eval mode): the speed of a 
 the weights. With ``--book-code DIR`` (a checkout of the book's AlphaZero repository) the book's own
 ``parallel_uct_search`` with its own nets is timed in the same run, case by case, before ours (one thread, one game
 at a time, 8 leaves per batch, fresh roots: ``benchmarks/book_mcts.py``), and the ratios are against it. Without
-it they are against the figures recorded in the issue (``BOOK``, measured on an earlier day). Results are appended
-to benchmarks/out/mcts_speed.jsonl. Never run in CI.
+it they are against the figures recorded in the issue (``BOOK``, measured on an earlier day). Results go to
+docs/results/mcts_speed.json (``--out``). Never run in CI.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import loadavg, log
+from benchmarks.common import RESULTS, command_line, loadavg, log, write_results
 
-OUT = Path("benchmarks/out/mcts_speed.jsonl")
+OUT = RESULTS / "mcts_speed.json"
 BOOK = {"gomoku-net": 342.0, "go-net": 225.0, "gomoku-tree": 4200.0, "go-tree": 4200.0}  # sims/s recorded in the issue
 CASES = {  # game, size, network sizes (None: tree alone), simulations per move
     "gomoku-net": ("gomoku", 13, dict(num_blocks=10, filters=40, fc=80, padding=3), 380),
@@ -93,7 +92,7 @@ def measure(case: str, num_games: int, compile_net: bool, book_rate: float, seed
             "compile_s": round(compile_s, 1), "loadavg": loadavg()}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> dict:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     p.add_argument("--games", nargs="+", type=int, default=[1, 16, 64, 256], help="games searched at once")
@@ -103,7 +102,8 @@ def main() -> None:
                         "mcts_v2 in this run and take the ratios against it (default: the recorded figures)")
     p.add_argument("--book-positions", type=int, default=3, metavar="K",
                    help="positions the book's search is timed on, per case (default 3)")
-    args = p.parse_args()
+    p.add_argument("--out", type=Path, default=OUT, help=f"JSON file to write (default {OUT})")
+    args = p.parse_args(argv)
     if args.book_positions < 1:
         p.error(f"--book-positions must be at least 1, got {args.book_positions}")
     import torch
@@ -112,13 +112,8 @@ def main() -> None:
 
     configure_process()
     torch.set_num_threads(1)
-    OUT.parent.mkdir(parents=True, exist_ok=True)
     rows = []
-
-    def record(r: dict) -> None:
-        rows.append(r)
-        with OUT.open("a") as f:
-            f.write(json.dumps(r) + "\n")
+    record = rows.append
 
     for case in args.cases:
         book_rate, book_label = BOOK[case], "recorded"
@@ -144,6 +139,12 @@ def main() -> None:
             net = "compiled" if r["compile"] else "eager" if "net" in r["case"] else "-"
             print(f"| {r['case']} | {r['games']} | {net} | {r['sims_per_s']:,.0f} | {r['book_sims_per_s']:,.0f} "
                   f"| {r['book_measured']} | {r['ratio']:.2f}x |")
+    command = command_line("benchmarks.mcts_speed", argv)
+    if args.book_code:  # where the book's code lay on this machine says nothing to a reader
+        command = command.replace(args.book_code, "<checkout of the book repository>")
+    out = dict(rows=rows)
+    write_results(args.out, out, command)
+    return out
 
 
 if __name__ == "__main__":

@@ -41,7 +41,8 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import OneHotCategorical
 from torchrl.objectives import HardUpdate
 
-from benchmarks.common import fmt_range, loadavg, log, median, source_state, write_results
+from benchmarks.common import (command_line, default_out, fmt_range, loadavg, log, median, slug, source_state,
+                               write_results)
 from envs.gym_envs import gym_id, make_gym_env, vector_env
 from envs.gymwrapper_env import gymwrapper_env, same_step_vec
 from modules.policies import probabilistic_actor
@@ -228,7 +229,8 @@ def main(argv=None) -> dict:
                    "on CartPole; its MuJoCo preset has 64)")
     p.add_argument("--calls", type=int, default=1000, help="calls per case and round (default 1000)")
     p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
-    p.add_argument("--out", default="benchmarks/out/overhead.json", help="where the raw numbers go")
+    p.add_argument("--out", default=None, help="where the raw numbers go (default docs/results/overhead_<env>.json, "
+                   "e.g. overhead_cartpole.json)")
     args = p.parse_args(argv)
     for name, value in (("--num-envs", args.num_envs), ("--calls", args.calls), ("--rounds", args.rounds)):
         if value < 1:
@@ -298,7 +300,8 @@ def main(argv=None) -> dict:
             if prev.startswith("(") and now.startswith("now"):
                 print(f"{now} / {prev}: {median(cases[now]) / median(cases[prev]):.2f}×")
     out = dict(env=env_id, num_envs=n, calls=calls, rounds=args.rounds, ms=ms, load=loads, source=source_state(FILES))
-    write_results(Path(args.out), out)
+    path = Path(args.out) if args.out else default_out(f"overhead_{slug(env_id)}.json")
+    write_results(path, out, command_line("benchmarks.overhead", argv))
     return out
 
 

@@ -28,17 +28,17 @@ Tasks, each side with its own tuned settings and budget:
   and ends episodes on a lost life (Pong has no lives), and skips the network for ε-random actions. One
   1-episode evaluation at the end on both sides.
 
-How each run is measured: every run is a fresh process (``python -m benchmarks.peers --child ours|sb3 ...``,
-the same runner for both sides), seeds 0..N-1, the two sides one after the other in an order that alternates
-with the seed (a change in the machine's load hits both alike). The child of ours imports the recipe, wraps
-``Trainer._evaluate`` to stamp each evaluation with ``time.perf_counter()`` and runs the recipe's CLI ``main``
-with ``--logger none --quiet --run-dir <tmp> --seed S --total-frames N --eval-every E --eval-episodes K``; the
-benchmark reads ``<tmp>/summary.json``. The child of SB3 builds the env and model from RL Zoo's values and runs
-``model.learn`` with a callback that, every E frames of its own schedule and at the end, plays the first episode
-of each of K separate envs with the deterministic (greedy) policy (the protocol of ours:
-recipes/common/collector_source.py ``evaluate``), and stamps it. Times are counted from just before the
-process is launched (Python start-up and imports included: the child's stamps are taken relative to its own
-start, plus the launch-to-child-start offset on the shared monotonic clock); evaluation time counts on both sides.
+How each run is measured: every run is a fresh process (``python -m benchmarks.peers --child ours|sb3 ...``, the
+same runner for both sides), seeds 0..N-1, the two sides one after the other in an order that alternates with the
+seed (a change in the machine's load hits both alike). The child of ours imports the recipe, listens to the run
+loop's phase hooks (``learning.listen_phases``) to stamp each evaluation with ``time.perf_counter()``, and runs the
+recipe's CLI ``main`` with ``--logger none --quiet --run-dir <tmp> --seed S --total-frames N --eval-every E
+--eval-episodes K``; the benchmark reads ``<tmp>/summary.json``. The child of SB3 builds the env and model from RL
+Zoo's values and runs ``model.learn`` with a callback that, every E frames of its own schedule and at the end, plays
+the first episode of each of K separate envs with the deterministic (greedy) policy (the protocol of ours:
+recipes/common/collector_source.py ``evaluate``), and stamps it. Times are counted from just before the process is
+launched (Python start-up and imports included: the child's stamps are taken relative to its own start, plus the
+launch-to-child-start offset on the shared monotonic clock); evaluation time counts on both sides.
 
 Reported per side (median [min–max] over seeds; a count where some seeds never reach the target): wall time until
 the first evaluation whose mean over K episodes reaches the target (CartPole: 475), the final evaluation (at the
@@ -46,7 +46,7 @@ end of the budget) and the best one, SPS = frames / whole-process wall time, the
 start-up (launch until training begins), and ours/SB3 ratios (median of the per-seed ratios). The goals of the
 project's issue are printed with PASS/FAIL from the measured numbers: ours at most 0.7× SB3's wall time to 475 on
 both CartPole tasks, and ahead of SB3 on HalfCheetah-v5 in return at 1M steps and in wall time. Results: tables
-on stdout, every run's raw numbers in ``benchmarks/out/peers.json`` with the git state and load averages.
+on stdout, every run's raw numbers in ``docs/results/peers_<tasks>.json`` with the git state and load averages.
 """
 
 from __future__ import annotations
@@ -67,11 +67,11 @@ import sys  # noqa: E402
 import tempfile  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from benchmarks.common import fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state, write_results  # noqa: E402
+from benchmarks.common import (command_line, default_out, fmt, fmt_range, fmt_x, load_1min, loadavg, log, median,  # noqa: E402
+                               source_state, write_results)
 
 perf = time.perf_counter
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "peers.json"
 SB3_VERSION = "2.9.2"
 INSTALL_HINT = (f"stable-baselines3 is not installed: .venv/bin/python -m pip install --no-deps "
                 f"stable-baselines3=={SB3_VERSION}  (or: pip install -e .[peers])")
@@ -180,26 +180,21 @@ def child_ours(a: argparse.Namespace) -> None:
 
     task = TASKS[a.task]
     stamps, marks = [], {}
-    T = learning.Trainer
-    orig_evaluate, orig_batches = T._evaluate, T.batches
 
-    def _evaluate(self):
-        t = perf()
-        orig_evaluate(self)
-        t1 = perf()
-        frames, ret = self.eval_history[-1]
-        stamps.append(dict(frames=int(frames), ret=float(ret), t=t1 - _T0, eval_s=t1 - t))
+    def on_phase(trainer, phase: str, seconds: float | None) -> None:
+        """The run loop's phase hooks: training starts with the first collection; each evaluation is stamped."""
+        now = perf()
+        marks.setdefault("train_start", now - _T0)
+        if phase == "evaluate" and seconds is not None:
+            frames, ret = trainer.eval_history[-1]
+            stamps.append(dict(frames=int(frames), ret=float(ret), t=now - _T0, eval_s=seconds))
 
-    def batches(self, source):
-        marks.setdefault("train_start", perf() - _T0)
-        return orig_batches(self, source)
-
-    T._evaluate, T.batches = _evaluate, batches
     recipe = task["ours"]["recipe"]
     sys.argv = [f"python -m recipes.{recipe}", *ours_argv(task, a.seed, a.frames, a.eval_every, a.run_dir)]
     status = "ok"
     try:
-        runpy.run_module(f"recipes.{recipe}", run_name="__main__", alter_sys=True)
+        with learning.listen_phases(on_phase):
+            runpy.run_module(f"recipes.{recipe}", run_name="__main__", alter_sys=True)
     except SystemExit as e:
         status = f"exit {e.code}"
         raise
@@ -517,7 +512,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--quick", action="store_true",
                    help="smoke check: tiny budgets (CartPole 3000 frames, HalfCheetah 4096, Pong 2000) and 1 seed; "
                         "the numbers and verdicts mean nothing")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default docs/results/peers_<tasks>.json, e.g. peers_ppo_cartpole.json; "
+                        "--quick: benchmarks/out/)")
     args = p.parse_args(argv)
     given = argv if argv is not None else sys.argv[1:]
     if args.quick and "--seeds" not in given:
@@ -525,6 +522,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     if args.seeds < 1:
         p.error(f"--seeds must be at least 1, got {args.seeds}")
     args.tasks = list(dict.fromkeys(args.tasks))
+    if args.out is None:
+        args.out = default_out("peers_" + "_".join(t.replace("-", "_") for t in args.tasks) + ".json", args.quick)
     return args
 
 
@@ -582,7 +581,7 @@ def main(argv: list[str] | None = None) -> dict:
                       machine=platform.machine(), cpus=os.cpu_count(), shared_clock=shared_clock(),
                       task_settings={n: TASKS[n] for n in args.tasks}, cleanrl=CLEANRL_NOTE),
         labels=LABELS, runs=runs, summary=summary, goals=goal_lines)
-    write_results(args.out, out)
+    write_results(args.out, out, command_line("benchmarks.peers", argv))
     return out
 
 

@@ -8,17 +8,17 @@ Prints, per seed, the evaluation return (10 deterministic episodes, training obs
 every 50k steps, the final and best evaluation returns, the mean training-episode return of the last 50k
 steps, wall time and steps per second, beside peers' 1M-step results (CleanRL PPO v4 1,442.6; Tianshou and
 RL Zoo PPO v3 about 5,800). Runs are written to benchmarks/out/ppo_halfcheetah/seed<k>; the summary goes to
-benchmarks/out/ppo_halfcheetah.json. Never run in CI (it takes many minutes).
+docs/results/ppo_halfcheetah.json. Never run in CI (it takes many minutes).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import statistics
 from pathlib import Path
 
+from benchmarks.common import SCRATCH, command_line, default_out, write_results
 from recipes.common.config import configure_process
 from recipes import ppo
 
@@ -31,13 +31,13 @@ def main(argv: list[str] | None = None) -> dict:
     p.add_argument("--frames", type=int, default=1_000_000, help="training steps per seed (default 1M)")
     p.add_argument("--seeds", type=int, nargs="+", default=[0], help="seeds to run, one after the other")
     p.add_argument("--eval-every", type=int, default=50_000, help="evaluate every this many steps")
-    p.add_argument("--out", default="benchmarks/out/ppo_halfcheetah.json", help="where the JSON summary goes")
+    p.add_argument("--out", default=str(default_out("ppo_halfcheetah.json")), help="where the JSON summary goes")
     args = p.parse_args(argv)
     configure_process()  # one torch thread, headless MuJoCo, quiet TorchRL logs (as the CLI entry)
     out = Path(args.out)
     rows = []
     for seed in args.seeds:
-        run_dir = out.with_suffix("") / f"seed{seed}"
+        run_dir = SCRATCH / "ppo_halfcheetah" / f"seed{seed}"
         s = ppo.train(ppo.Config(env="HalfCheetah-v5", seed=seed, total_frames=args.frames,
                                  eval_every=args.eval_every, run_dir=str(run_dir), logger="csv", quiet=True))
         rows.append(dict(seed=seed, final_eval=s["final_eval_return"], best_eval=s["best_eval_return"],
@@ -55,8 +55,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(f"median final eval {median:.1f} (goal > {GOAL:.0f}); peers at 1M: "
           + ", ".join(f"{k} {v:,.1f}" for k, v in PEERS.items()))
     result = dict(frames=args.frames, rows=rows, median_final_eval=median, goal=GOAL, peers=PEERS)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(result, indent=2))
+    write_results(out, result, command_line("benchmarks.ppo_halfcheetah", argv))
     return result
 
 

@@ -15,9 +15,9 @@ the machine's load hits both alike):
   ``ClipAction`` on the way into the env), ``ProbabilisticActor`` / ``ValueOperator`` MLPs
   (modules/policies.py), TorchRL's ``GAE`` and ``ClipPPOLoss``, and the shared on-policy loop and Trainer
   (recipes/common/on_policy.py, learning.py: evaluation, a checkpoint every 50k frames and at the end, the
-  learning-curve plot). Its summary gives frames and wall time; the benchmark wraps a few Trainer methods and
-  ``SyncVectorEnv.step``, and passes ``ppo.estimate`` wrapped (timers only), to split that time and stamp each
-  evaluation.
+  learning-curve plot). Its summary gives frames and wall time; the run loop's phase hooks
+  (``learning.listen_phases``), ``SyncVectorEnv.step`` wrapped and ``ppo.estimate`` passed wrapped (timers only)
+  split that time and stamp each evaluation.
 * plain: the same algorithm in plain PyTorch + gymnasium, written here: a ``SyncVectorEnv`` of ``num_envs`` envs
   with SAME_STEP autoreset (the true s' of a finished episode from ``info["final_obs"]``: a terminated step does
   not bootstrap, a truncated one does); the same networks (separate tanh MLPs, PyTorch's default init,
@@ -47,7 +47,7 @@ wall time is taken when that evaluation ends), the best and final evaluation ret
 (median of the per-seed ratios). HalfCheetah: SPS, wall time, the return of each evaluation, the final
 evaluation and training returns. A second table splits each side's wall time: collection (of which
 gymnasium's ``SyncVectorEnv.step``), GAE, gradient updates, evaluation, checkpoint + plot (ours), the rest.
-torch uses one thread. Results: tables on stdout and ``benchmarks/out/ppo_speed.json``.
+torch uses one thread. Results: tables on stdout and ``docs/results/ppo_speed_<envs>.json``.
 """
 
 from __future__ import annotations
@@ -69,8 +69,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from benchmarks.common import (fmt, fmt_range, fmt_x, load_1min, loadavg, log, median, source_state, write_results,
-                               true_next_obs)
+from benchmarks.common import (PhaseProbe, command_line, default_out, fmt, fmt_range, fmt_x, load_1min, loadavg, log,
+                               median, plain_vec_env, source_state, summarise, true_next_obs, write_results)
 from envs.running_stats import RunningMeanStd
 from recipes.common.config import configure_process
 from recipes import ppo
@@ -79,7 +79,6 @@ from recipes.common import learning, on_policy
 ENVS = {"cartpole": "CartPole-v1", "halfcheetah": "HalfCheetah-v5"}
 TARGET_RETURN = 475.0  # CartPole-v1
 HALFCHEETAH_FRAMES = 100_000
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "ppo_speed.json"
 SIDES = ("ours", "plain")
 LABELS = {"ours": "ours (TorchRL recipe)", "plain": "plain PyTorch + gymnasium"}
 RECIPE_FILES = ("recipes/ppo.py", "recipes/common/on_policy.py", "recipes/common/learning.py", "envs/gym_envs.py",
@@ -174,10 +173,6 @@ class RunningObsNorm:
     def __call__(self, x: torch.Tensor, loc_scale=None) -> torch.Tensor:
         loc, scale = loc_scale if loc_scale is not None else self.loc_scale()
         return ((x - loc) / scale).clamp(-self.clip, self.clip)
-
-
-def plain_vec_env(env_id: str, n: int) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv([lambda: gym.make(env_id)] * n, autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
 
 
 def as_obs(x: np.ndarray) -> torch.Tensor:
@@ -389,120 +384,58 @@ def plain_train(cfg: ppo.Config, target_return: float | None) -> dict:
 
 
 # =====================================================================================================
-# Ours: recipes.ppo.train with timers around a few Trainer methods, ppo.estimate and SyncVectorEnv.step
+# Ours: recipes.ppo.train, timed by the run loop's phase hooks, ppo.estimate and SyncVectorEnv.step
 # =====================================================================================================
 @contextmanager
-def instrumented(probe: dict):
-    """Times Trainer's collector generator vs the loop body, evaluations, checkpoints, plot; gymnasium steps."""
-    T = learning.Trainer
+def timed_gym_steps(probe: PhaseProbe, timers: dict):
+    """gymnasium's ``SyncVectorEnv.step`` timed outside evaluations (what the split calls gymnasium's step)."""
     V = gym.vector.SyncVectorEnv
-    orig = dict(batches=T.batches, _evaluate=T._evaluate, save=T.save, plot=T.plot)
     orig_step = V.step
-    state = dict(in_gen=False, in_eval=False)
-
-    def batches(self, collector, *args, **kwargs):
-        gen = orig["batches"](self, collector, *args, **kwargs)
-        while True:
-            t = perf()
-            state["in_gen"] = True
-            try:
-                data = next(gen)
-            except StopIteration:
-                return
-            finally:
-                state["in_gen"] = False
-                probe["generator"] += perf() - t
-            t = perf()
-            yield data
-            probe["body"] += perf() - t
-
-    def _evaluate(self):
-        t = perf()
-        state["in_eval"] = True
-        try:
-            orig["_evaluate"](self)
-        finally:
-            state["in_eval"] = False
-        probe["eval"] += perf() - t
-        frames, ret = self.eval_history[-1]
-        probe["stamps"].append(dict(frames=frames, ret=ret, wall_s=self.wall_time_s, eval_s=probe["eval"]))
-
-    def save(self):
-        t = perf()
-        out = orig["save"](self)
-        probe["checkpoint_in_gen" if state["in_gen"] else "checkpoint"] += perf() - t
-        return out
-
-    def plot(self):
-        t = perf()
-        out = orig["plot"](self)
-        probe["plot"] += perf() - t
-        return out
 
     def step(self, actions):
         t = perf()
         out = orig_step(self, actions)
-        if not state["in_eval"]:
-            probe["env_step"] += perf() - t
+        if probe.current != "evaluate":
+            timers["env_step"] += perf() - t
         return out
 
-    T.batches, T._evaluate, T.save, T.plot = batches, _evaluate, save, plot
     V.step = step
     try:
-        yield probe
+        yield
     finally:
-        for name, f in orig.items():
-            setattr(T, name, f)
         V.step = orig_step
 
 
-def timed_estimate(probe: dict):
+def timed_estimate(timers: dict):
     """``ppo.estimate`` (GAE under θ_old) with a timer; ``ppo.train`` takes it as its ``estimate``."""
 
     def estimate(cfg, data, loss):
         t = perf()
         out = ppo.estimate(cfg, data, loss)
-        probe["gae"] += perf() - t
+        timers["gae"] += perf() - t
         return out
 
     return estimate
 
 
 def ours_train(cfg: ppo.Config, target_return: float | None) -> dict:
-    probe = dict(generator=0.0, body=0.0, eval=0.0, checkpoint=0.0, checkpoint_in_gen=0.0, plot=0.0, gae=0.0,
-                 env_step=0.0, stamps=[])
+    probe, extra = PhaseProbe(), dict(gae=0.0, env_step=0.0)
     with tempfile.TemporaryDirectory(prefix="ppo_speed_") as tmp:
         run_cfg = dataclasses.replace(cfg, run_dir=str(Path(tmp) / "run"), logger="none", quiet=True,
                                       stop_return=None)
-        with instrumented(probe):
-            summary = ppo.train(run_cfg, estimate=timed_estimate(probe))
+        with learning.listen_phases(probe), timed_gym_steps(probe, extra):
+            summary = ppo.train(run_cfg, estimate=timed_estimate(extra))
     if summary["frames"] < cfg.total_frames:
         raise RuntimeError(f"ours stopped at {summary['frames']} frames of {cfg.total_frames}")
     wall = float(summary["wall_time_s"])
-    # evaluations and the checkpoints at checkpoint_every run inside the generator; the final save and plot after
-    timers = dict(collect=probe["generator"] - probe["eval"] - probe["checkpoint_in_gen"], env_step=probe["env_step"],
-                  gae=probe["gae"], update=probe["body"] - probe["gae"], eval=probe["eval"],
-                  checkpoint_plot=probe["checkpoint"] + probe["checkpoint_in_gen"] + probe["plot"])
+    timers = dict(collect=probe.get("collect"), env_step=extra["env_step"], gae=extra["gae"],
+                  update=probe.get("update") - extra["gae"], eval=probe.get("evaluate"),
+                  checkpoint_plot=probe.get("checkpoint") + probe.get("plot"))
     timers["other"] = max(0.0, wall - sum(timers[k] for k in ("collect", "gae", "update", "eval", "checkpoint_plot")))
-    out = summarise(summary["frames"], wall, [tuple(x) for x in summary["eval_history"]], probe["stamps"], timers,
+    out = summarise(summary["frames"], wall, [tuple(x) for x in summary["eval_history"]], probe.stamps, timers,
                     summary["updates"], target_return, final_train_return=summary.get("final_train_return"))
     out["recipe_sps"] = summary["sps"]
     return out
-
-
-# =====================================================================================================
-# Both: the summary
-# =====================================================================================================
-def summarise(frames: int, wall: float, history: list, stamps: list, timers: dict, updates: int,
-              target_return: float | None, final_train_return: float | None) -> dict:
-    first = next((s for s in stamps if s["ret"] >= target_return), None) if target_return is not None else None
-    evals = [r for _, r in history]
-    return dict(
-        frames=int(frames), wall_s=wall, sps=frames / wall, sps_excl_eval=frames / max(wall - timers["eval"], 1e-9),
-        updates=int(updates), best_eval_return=max(evals) if evals else None,
-        final_eval_return=evals[-1] if evals else None, final_train_return=final_train_return, eval_history=history,
-        frames_to_target=first["frames"] if first else None, wall_s_to_target=first["wall_s"] if first else None,
-        train_s_to_target=first["wall_s"] - first["eval_s"] if first else None, timers=timers)
 
 
 # =====================================================================================================
@@ -531,7 +464,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                    help="smoke check: both envs, 1 seed, 2 batches per run (CartPole 512 frames, evaluating "
                         "every batch; HalfCheetah 4096 frames, one evaluation at the end), < 60 s; the numbers "
                         "mean nothing")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default docs/results/ppo_speed_<envs>.json, e.g. ppo_speed_cartpole.json; "
+                        "--quick: benchmarks/out/)")
     args = p.parse_args(argv)
     given = argv if argv is not None else sys.argv[1:]
     args.envs = [e.strip() for e in args.envs.split(",") if e.strip()]
@@ -540,6 +475,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"--envs: unknown {unknown or args.envs}; choose from {', '.join(ENVS)}")
     if args.quick and "--seeds" not in given:
         args.seeds = 1
+    if args.out is None:
+        args.out = default_out(f"ppo_speed_{'_'.join(args.envs)}.json", args.quick)
     for name in ("seeds", "halfcheetah_seeds"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
@@ -627,8 +564,8 @@ def print_tables(key: str, cfg: ppo.Config, runs: dict, ratios: dict, args) -> N
         print(f"| ratio ours / plain | {fmt_x(ratios['sps'])} | {fmt_x(ratios['sps_excl_eval'])} "
               f"| {fmt_x(ratios['wall_s'])} | | | |")
     print()
-    print(f"Where the wall time goes on {cfg.env} (s, median over seeds; ours: timers around Trainer methods, "
-          "ppo.estimate and SyncVectorEnv.step):")
+    print(f"Where the wall time goes on {cfg.env} (s, median over seeds; ours: the run loop's phase "
+          "timers, ppo.estimate and SyncVectorEnv.step):")
     print()
     names = dict(collect="collect (env + policy + framework)", env_step="↳ of which gymnasium step",
                  gae="GAE", update="updates (minibatches, loss, backward, clip, Adam)", eval="evaluation",
@@ -685,7 +622,7 @@ def main(argv: list[str] | None = None) -> dict:
                       torch_threads=torch.get_num_threads(), torch=torch.__version__, gymnasium=gym.__version__,
                       python=platform.python_version(), machine=platform.machine(), cpus=os.cpu_count()),
         labels=LABELS, runs=runs, summary=summary, ratios=ratios)
-    write_results(args.out, out)
+    write_results(args.out, out, command_line("benchmarks.ppo_speed", argv))
     return out
 
 

@@ -18,13 +18,12 @@ The runs are independent, so the baseline's cost is linear in the number of runs
 Both sides are checked to give the same table, V(s) = max_a mean-over-runs Q(s, a), within sampling noise.
 Times are wall-clock seconds; the last column is the speed-up in process CPU seconds, which other jobs on
 the machine disturb less. torch uses one thread. ``--repeats R`` keeps the fastest of R alternating timings.
-Results: a table on stdout and ``benchmarks/out/tabular_speed.json``.
+Results: a table on stdout and ``docs/results/tabular_speed.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import platform
 import sys
@@ -35,6 +34,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from benchmarks.common import command_line, default_out, write_results
 from envs.book_mdps import service_dog
 from modules.tabular import mc, td
 from modules.tabular.policies import v_from_q
@@ -56,7 +56,6 @@ QUICK_TD_UPDATES = (10, 50, 100)
 QUICK_N_STEP_UPDATES = 50
 QUICK_BASELINE_RUNS = 2
 
-DEFAULT_OUT = Path(__file__).resolve().parent / "out" / "tabular_speed.json"
 
 
 # =====================================================================================================
@@ -364,8 +363,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--repeats", type=int, default=1, metavar="R",
                    help="time each side R times, alternating which goes first, and keep the fastest (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of both sides (default 0)")
-    p.add_argument("--out", type=Path, default=DEFAULT_OUT, help=f"JSON file to write (default {DEFAULT_OUT})")
+    p.add_argument("--out", type=Path, default=None,
+                   help="JSON file to write (default docs/results/tabular_speed.json; --quick: benchmarks/out/)")
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = default_out("tabular_speed.json", args.quick)
     if args.full:
         args.baseline_runs = NUM_RUNS
     elif args.quick and "--baseline-runs" not in (argv if argv is not None else sys.argv[1:]):
@@ -484,9 +486,7 @@ def main(argv: list[str] | None = None) -> dict:
                       torch_threads=torch.get_num_threads(), torch=torch.__version__, numpy=np.__version__,
                       python=platform.python_version(), machine=platform.machine(), time_unit="seconds, wall clock"),
         experiments=results, table_5_3_vs_book=book)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(out, indent=2, ensure_ascii=False) + "\n")
-    print(f"\nwrote {args.out}")
+    write_results(args.out, out, command_line("benchmarks.tabular_speed", argv))
     return out
 
 

@@ -19,6 +19,11 @@ The two injected pieces:
 Determinism across a crash: a checkpoint is written between batches with everything the run depends on (the
 tracked state, the source's state, the global RNGs); a resumed run restores it and continues exactly as the
 uninterrupted run would (tests/recipes/test_resume.py).
+
+Timing: ``Trainer.timers`` holds the seconds the loop spent in each of its phases (PHASES: collect = the source's
+next(), update = the loop body between two batches, evaluate, checkpoint = save(), plot); a benchmark that wants
+them as they happen listens with ``listen_phases(callback)``. The hooks only read the clock: a run's results are
+the same with or without a listener.
 """
 
 from __future__ import annotations
@@ -27,6 +32,8 @@ import dataclasses
 import math
 import random
 import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -129,6 +136,22 @@ def _next_multiple(every: int, frames: int) -> int:
     return (frames // every + 1) * every
 
 
+PHASES = ("collect", "update", "evaluate", "checkpoint", "plot")
+_listeners: list[Callable] = []
+
+
+@contextmanager
+def listen_phases(callback: Callable) -> Iterator[Callable]:
+    """While the block runs, every Trainer calls ``callback(trainer, phase, None)`` when one of its PHASES starts
+    and ``callback(trainer, phase, seconds)`` when it ends (a benchmark's timers; nothing a run computes
+    changes)."""
+    _listeners.append(callback)
+    try:
+        yield callback
+    finally:
+        _listeners.remove(callback)
+
+
 class Trainer:
     """Run directory, logger, evaluation schedule, checkpoints/resume and the summary of a learning recipe."""
 
@@ -158,10 +181,30 @@ class Trainer:
         self._next_eval = cfg.eval_every
         self._next_ckpt = cfg.checkpoint_every
         self._last_log: int | None = None
+        self.timers: dict[str, float] = dict.fromkeys(PHASES, 0.0)  # seconds spent in each phase (this process)
         self._t0 = time.perf_counter()
 
     def __enter__(self) -> "Trainer":
         return self
+
+    def _start(self, phase: str) -> float:
+        for callback in tuple(_listeners):
+            callback(self, phase, None)
+        return time.perf_counter()
+
+    def _stop(self, phase: str, t0: float) -> None:
+        seconds = time.perf_counter() - t0
+        self.timers[phase] += seconds
+        for callback in tuple(_listeners):
+            callback(self, phase, seconds)
+
+    @contextmanager
+    def _phase(self, phase: str) -> Iterator[None]:
+        t0 = self._start(phase)
+        try:
+            yield
+        finally:
+            self._stop(phase, t0)
 
     def __exit__(self, *exc) -> None:
         self.run.__exit__(*exc)
@@ -177,12 +220,14 @@ class Trainer:
         return {"recipe": self.recipe, "env": self.cfg.env, "config": config}
 
     def save(self) -> Path:
-        state = {name: obj.state_dict() for name, obj in self.tracked.items()
-                 if name != "buffer" or self.cfg.checkpoint_buffer}
-        state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
-                            "eval_extras": self.eval_extras, "eval_wall_s": self.eval_wall_s, "curves": self.curves,
-                            "train_returns": self.train_returns, "wall": self.wall_time_s, "rng": _rng_state()}
-        return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
+        with self._phase("checkpoint"):
+            state = {name: obj.state_dict() for name, obj in self.tracked.items()
+                     if name != "buffer" or self.cfg.checkpoint_buffer}
+            state["trainer"] = {"frames": self.frames, "updates": self.updates, "eval_history": self.eval_history,
+                                "eval_extras": self.eval_extras, "eval_wall_s": self.eval_wall_s,
+                                "curves": self.curves, "train_returns": self.train_returns,
+                                "wall": self.wall_time_s, "rng": _rng_state()}
+            return save_checkpoint(self.dir / "checkpoint.pt", state, self._meta())
 
     def save_best(self, k: int, value: float) -> Path:
         """best.pt: the networks (and observation statistics) of the best evaluation so far, atomically, with the
@@ -251,15 +296,19 @@ class Trainer:
         with self.run.progress(self.cfg.total_frames, "frames", unit="frame") as bar:
             bar.update(self.frames)
             while True:
-                data = source.next()
+                with self._phase("collect"):
+                    data = source.next()
+                t0 = self._start("update")
                 yield data
+                self._stop("update", t0)
                 n = frames_of(data)
                 self.frames += n
                 bar.update(n)
                 if returns_of is not None:
                     self._record_train_returns(returns_of(data))
                 if self.frames >= self._next_eval or self.frames >= self.cfg.total_frames:
-                    self._evaluate()
+                    with self._phase("evaluate"):
+                        self._evaluate()
                     bar.set_postfix({f"eval_{self.metric}": f"{self.eval_history[-1][1]:.1f}"})
                     self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
                 if self.frames >= self.cfg.total_frames or self.solved:
@@ -328,7 +377,8 @@ class Trainer:
         self.save()
         if hasattr(getattr(self, "_source", None), "close"):
             self._source.close()
-        self.plot()
+        with self._phase("plot"):
+            self.plot()
         evals = [r for _, r in self.eval_history]
         m = self.metric
         # the book reports the mean training-episode return of its last iteration (here: the last eval_every frames,

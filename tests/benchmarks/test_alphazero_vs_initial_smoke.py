@@ -22,11 +22,12 @@ def test_the_matches_of_a_run_directory_are_appended_as_one_line(tmp_path, monke
     monkeypatch.setattr(alphazero, "vs_initial", matches)
     monkeypatch.setattr(config, "configure_process", lambda: None)
     out = tmp_path / "out" / "o.jsonl"
-    for _ in range(2):
-        row = alphazero_vs_initial.main([str(tmp_path / "run"), "--games", "4", "--simulations", "8",
-                                         "--out", str(out)])
+    rows = [alphazero_vs_initial.main([str(tmp_path / "run"), "--games", "4", "--simulations", "8",
+                                       "--out", str(out)]) for _ in range(2)]
     assert calls == [(str(tmp_path / "run"), 4, 8, 1)] * 2
-    assert [json.loads(line) for line in out.read_text().splitlines()] == [row, row]
+    assert [json.loads(line) for line in out.read_text().splitlines()] == rows  # appended, with how it was made
+    assert rows[0]["final vs initial"] == 0.75 and rows[0]["command"].startswith("python -m benchmarks.alphazero")
+    assert {"date", "commit", "machine"} <= set(rows[0])
 
 
 def test_a_directory_without_config_json_is_refused(tmp_path, capsys):

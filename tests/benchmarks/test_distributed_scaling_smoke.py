@@ -26,11 +26,14 @@ def test_a_ray_side_and_the_single_process_report_time_to_target(tmp_path, monke
     """(The --num-learners sides pass num_learners through; their equivalence is tested in
     tests/recipes/test_distributed_ppo.py.)"""
     monkeypatch.setattr(distributed_scaling, "OUT", tmp_path)
+    monkeypatch.setattr(distributed_scaling, "RUNS", tmp_path / "runs")
     monkeypatch.setattr(sys, "argv", ["distributed_scaling", "--env", "CartPole-v1", "--frames", "1024", "--quick",
                                       "--actors", "1", "--envs-per-actor", "4", "--target", "5"])
     distributed_scaling.main()
-    rows = [json.loads(line) for line in (tmp_path / "CartPole-v1.jsonl").read_text().splitlines()]
+    rows = [json.loads(line) for line in (tmp_path / "distributed_scaling_cartpole.jsonl").read_text().splitlines()]
     assert [r["side"] for r in rows] == ["ppo", "ray×1"] and rows[1]["num_learners"] == 1
+    assert all(r["command"].startswith("python -m benchmarks.distributed_scaling --env CartPole-v1") for r in rows)
+    assert {"date", "commit", "machine"} <= set(rows[0])
     for r in rows:  # every CartPole episode scores ≥ 8, so the first evaluation reaches 5
         assert r["frames"] >= 1024 and r["sps"] > 0 and r["frames_to_target"] == 512
         assert 0 < r["wall_to_target_s"] <= r["wall_s"]

@@ -37,14 +37,14 @@ def number(cell: str) -> float:
 
 
 def test_quick_prints_tables_with_finite_numbers(tmp_path, capsys):
-    patched = [(learning.Trainer, n) for n in ("batches", "_evaluate", "save", "plot")] + [
-        (gym.vector.SyncVectorEnv, "step")]
-    before = [getattr(obj, name) for obj, name in patched]
+    step = gym.vector.SyncVectorEnv.step
     out = tmp_path / "ppo_speed.json"
     result = ppo_speed.main(["--quick", "--out", str(out)])
     printed = capsys.readouterr().out
     assert json.loads(out.read_text()) == json.loads(json.dumps(result, default=str))
-    assert [getattr(obj, name) for obj, name in patched] == before  # the timers are removed again
+    assert gym.vector.SyncVectorEnv.step is step and not learning._listeners  # the timers are removed again
+    assert result["command"] == "python -m benchmarks.ppo_speed --quick --out " + str(out)
+    assert result["machine"]["cores"] and result["commit"] and result["date"]
 
     lines = printed.splitlines()
     labels = [result["labels"][s] for s in ppo_speed.SIDES]

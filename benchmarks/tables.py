@@ -1,0 +1,644 @@
+"""The results tables of the README and the documentation, generated from the data files in docs/results/.
+
+    .venv/bin/python -m benchmarks.tables            # rewrites every generated region in README.md and docs/*.md
+    .venv/bin/python -m benchmarks.tables --check    # exit 1 naming each file and region out of date with its data
+    .venv/bin/python -m benchmarks.tables --list     # the table names this script knows
+
+A page asks for a table with a region:
+
+    <!-- generated: NAME -->
+    (what this script writes: the table, then a line naming its data files and the command that made them)
+    <!-- /generated: NAME -->
+
+A re-measurement is a data commit: a benchmark writes its file under docs/results/ (with its command, date, commit
+and machine: benchmarks/common.py ``write_results``), this script rewrites the tables, and the test suite fails
+while a table is out of date with its data (tests/benchmarks/test_tables.py).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+from benchmarks.common import RESULTS, ROOT
+from recipes.common.solved import threshold
+
+START = re.compile(r"<!-- generated: ([A-Za-z0-9_.-]+) -->")
+END = "<!-- /generated: {} -->"
+
+
+# =====================================================================================================
+# Regions
+# =====================================================================================================
+class RegionError(ValueError):
+    pass
+
+
+def regions(text: str) -> list[tuple[str, int, int]]:
+    """(name, start, end) of each region's body: text[start:end] lies between its two marker lines."""
+    out = []
+    pos = 0
+    while (m := START.search(text, pos)) is not None:
+        name = m.group(1)
+        end_marker = END.format(name)
+        body_start = m.end()
+        end = text.find(end_marker, body_start)
+        nested = START.search(text, body_start)
+        if end < 0:
+            line = text.count("\n", 0, m.start()) + 1
+            raise RegionError(f"line {line}: region {name!r} has no closing {end_marker}")
+        if nested is not None and nested.start() < end:
+            line = text.count("\n", 0, nested.start()) + 1
+            raise RegionError(f"line {line}: region {nested.group(1)!r} opens inside region {name!r}")
+        out.append((name, body_start, end))
+        pos = end + len(end_marker)
+    return out
+
+
+def fill(text: str, render: Callable[[str], str]) -> str:
+    """``text`` with the body of every region replaced by ``render(name)`` (between blank lines)."""
+    out, pos = [], 0
+    for name, start, end in regions(text):
+        out += [text[pos:start], "\n\n", render(name).strip("\n"), "\n\n"]
+        pos = end
+    out.append(text[pos:])
+    return "".join(out)
+
+
+# =====================================================================================================
+# Data
+# =====================================================================================================
+def load(name: str) -> dict:
+    return json.loads((RESULTS / name).read_text())
+
+
+def load_rows(name: str) -> list[dict]:
+    return [json.loads(line) for line in (RESULTS / name).read_text().splitlines() if line.strip()]
+
+
+def newest(pattern: str, has: Callable[[dict], bool]) -> tuple[str, dict]:
+    """The newest file (by its ``date``) among docs/results/<pattern> whose data ``has`` what is asked."""
+    found = []
+    for path in sorted(RESULTS.glob(pattern)):
+        d = json.loads(path.read_text())
+        if has(d):
+            found.append((str(d.get("date") or ""), path.name, d))
+    if not found:
+        raise FileNotFoundError(f"no docs/results/{pattern} holds the data asked for")
+    _, name, d = max(found, key=lambda t: (t[0], t[1]))
+    return name, d
+
+
+# =====================================================================================================
+# Formatting
+# =====================================================================================================
+def num(x, digits: int | None = 0) -> str:
+    """1,234 / 1,234.5 / — (thousands separated; −0 shown as 0; ``digits`` None: one decimal below 1,000 where
+    the value is not whole)."""
+    if x is None or (isinstance(x, float) and x != x):
+        return "—"
+    if digits is None:
+        digits = 1 if abs(x) < 1000 and abs(x - round(x)) >= 0.05 else 0
+    s = f"{x:,.{digits}f}"
+    return s[1:] if s.startswith("-") and float(s.replace(",", "")) == 0 else s
+
+
+def kilo(x) -> str:
+    """Frames as 52k / 1.2M."""
+    if x is None:
+        return "—"
+    if x >= 1e6:
+        return f"{x / 1e6:.1f}M".replace(".0M", "M")
+    return f"{round(x / 1e3):,}k" if x >= 1e3 else str(int(x))
+
+
+def rng(xs: list, digits: int = 0, f: Callable | None = None) -> str:
+    """median [min–max] over seeds; seeds that have no value (never reached a target) shown as a count."""
+    vals = [x for x in xs if x is not None]
+    f = f or (lambda v: num(v, digits))
+    if not vals:
+        return "never" if xs else "—"
+    s = f(statistics.median(vals))
+    if len(vals) > 1:
+        s += f" [{f(min(vals))}–{f(max(vals))}]"
+    if len(vals) < len(xs):
+        s += f" ({len(vals)}/{len(xs)})"
+    return s
+
+
+def ratio(x) -> str:
+    return "—" if x is None else f"{x:.2f}×"
+
+
+def by_seed(values: list, seeds: list | None = None, digits: int = 0) -> str:
+    """500 ×5, or 0: 500, 1: 457, ... (``seeds`` given) or 500, 457, ..."""
+    if len(values) > 1 and len(set(values)) == 1:
+        return f"{num(values[0], digits)} ×{len(values)}"
+    if seeds is not None:
+        return ", ".join(f"{s}: {num(v, digits)}" for s, v in zip(seeds, values))
+    return ", ".join(num(v, digits) for v in values)
+
+
+def seed_span(seeds: list[int]) -> str:
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"seeds {seeds[0]}-{seeds[-1]}"
+    return ("seed " if len(seeds) == 1 else "seeds ") + ", ".join(map(str, seeds))
+
+
+def cell(text) -> str:
+    return str(text).replace("\n", " ").replace("|", "\\|") if "\\|" not in str(text) else str(text)
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def machine_text(m) -> str:
+    if isinstance(m, str) or m is None:
+        return m or "machine not recorded"
+    if m.get("description"):
+        return m["description"]
+    parts = [m.get("cpu") or "CPU not recorded", f"{m['cores']} cores" if m.get("cores") else None,
+             f"Python {m['python']}" if m.get("python") else None, f"torch {m['torch']}" if m.get("torch") else None]
+    return ", ".join(p for p in parts if p)
+
+
+class Made:
+    """The data files a table was made from, for the line under it."""
+
+    def __init__(self):
+        self.files: list[tuple[str, dict]] = []
+
+    def add(self, name: str, data: dict | list) -> None:
+        """A JSON file's data, or the rows of a JSON-lines file that the table uses (each carries its own
+        command, date, commit and machine)."""
+        if name not in [n for n, _ in self.files]:
+            self.files.append((name, data if isinstance(data, list) else [data]))
+
+    @staticmethod
+    def how(rows: list[dict]) -> str:
+        def distinct(key: str, show: Callable[[object], str | None]) -> list[str]:
+            return [t for t in dict.fromkeys(show(r.get(key)) for r in rows) if t]
+
+        commands = distinct("command", lambda c: (f"`{c}`" if str(c).startswith("python") else str(c)) if c else None)
+        dates = distinct("date", lambda d: str(d)[:10] if d else None)
+        commits = distinct("commit", lambda c: c or None)
+        machines = distinct("machine", lambda m: machine_text(m) if m else None)
+        sources = distinct("source", lambda s: s if isinstance(s, str) else None)  # "transcribed from README at …"
+        parts = [" and ".join(commands), ", ".join(dates), ("commit " + ", ".join(commits)) if commits else None,
+                 "; ".join(machines) or "machine not recorded", *sources]
+        return ", ".join(p for p in parts if p)
+
+    def line(self, prefix: str) -> str:
+        parts = [f"[{name}]({prefix}{name}): {self.how(rows)}" for name, rows in self.files]
+        return "Generated by `python -m benchmarks.tables` from " + "; ".join(parts) + "."
+
+
+# =====================================================================================================
+# The tables
+# =====================================================================================================
+def final_returns_data(made: Made) -> dict[tuple[str, str], dict]:
+    """(recipe, env) → seeds, final, best, threshold, budget, wall: the transcribed table, replaced task by task by
+    benchmarks.final_returns' own rows (docs/results/final_returns/<recipe>@<env>.jsonl) where a task has them."""
+    d = load("final_returns.json")
+    made.add("final_returns.json", d)
+    out = {(r["recipe"], r["env"]): dict(r) for r in d["rows"]}
+    for path in sorted((RESULTS / "final_returns").glob("*@*.jsonl")):
+        if "-" in path.stem.split("@", 1)[1].split("-v")[-1]:  # recipe@env-<tag>: an ablation, not the defaults
+            continue
+        rows = {r["seed"]: r for r in load_rows(f"final_returns/{path.name}")}  # the last row of each seed
+        if not rows:
+            continue
+        rs = [rows[s] for s in sorted(rows)]
+        walls = [r["wall_s"] / 60 for r in rs]
+        wall = f"{min(walls):.1f} min" if max(walls) - min(walls) < 0.1 else f"{min(walls):.1f}-{max(walls):.1f} min"
+        out[(rs[0]["recipe"], rs[0]["env"])] = dict(
+            recipe=rs[0]["recipe"], env=rs[0]["env"], budget=kilo(rs[0]["frames"]), seeds=[r["seed"] for r in rs],
+            final=[r["final"] for r in rs], best=[r["best"] for r in rs],
+            threshold=threshold(rs[0]["recipe"], rs[0]["env"]), wall_per_run=wall)
+        made.add(f"final_returns/{path.name}", rs)
+    return out
+
+
+def final_eval_text(r: dict) -> str:
+    solved = sum(v >= r["threshold"] for v in r["final"])
+    env = "" if r["env"] == "CartPole-v1" else f"{r['env']}: "
+    return (f"{env}final eval {by_seed(r['final'])} ({seed_span(r['seeds'])}; {solved}/{len(r['final'])} ≥ "
+            f"{num(r['threshold'])}); best {by_seed(r['best'])}; {r['budget'].split(' ')[0]} frames")
+
+
+def t_final_returns(made: Made) -> str:
+    data = final_returns_data(made)
+    rows = []
+    for r in data.values():
+        solved = sum(v >= r["threshold"] for v in r["final"])
+        rows.append([f"`{r['recipe']}`", f"{r['env']}, {r['budget']}", by_seed(r["final"], r["seeds"]),
+                     f"**{solved}/{len(r['final'])}** (≥ {num(r['threshold'])})", by_seed(r["best"]),
+                     r["wall_per_run"]])
+    return table(["Recipe", "Env, budget", "Final evaluation, by seed", "Solved", "Best evaluation, by seed",
+                  "Wall per run"], rows)
+
+
+RECIPE_COMMAND = re.compile(r"^python -m recipes\.([a-z_0-9]+)$")
+
+
+def chapter_rows(made: Made, keep: Callable[[dict], bool]) -> list[tuple[dict, str, dict]]:
+    """(row, book, final-returns entry or None) of chapters.json's rows that ``keep`` keeps."""
+    chapters, book = load("chapters.json"), load("book.json")
+    made.add("chapters.json", chapters)
+    made.add("book.json", book)
+    books = {(b["chapter"], b["algorithm"]): b for b in book["rows"]}
+    finals = final_returns_data(made)
+    default_env = {}
+    for recipe, env in finals:
+        default_env.setdefault(recipe, env)
+    out = []
+    for r in chapters["rows"]:
+        if not keep(r):
+            continue
+        m = RECIPE_COMMAND.match(r["command"])
+        task = (m.group(1), default_env.get(m.group(1))) if m else None
+        out.append((r, books[(r["chapter"], r["algorithm"])], finals.get(task)))
+    return out
+
+
+def command_cell(r: dict) -> str:
+    return f"`{r['command']}`" + (f" {r['command_note']}" if r.get("command_note") else "")
+
+
+def t_chapters(made: Made) -> str:
+    rows = []
+    for r, b, fr in chapter_rows(made, lambda r: True):
+        ours = final_eval_text(fr) if fr else r["ours_short"]
+        rows.append([r["chapter"], r["algorithm"], command_cell(r), b["book_short"], ours])
+    return table(["Ch.", "Algorithm", "Command", "Book", "Ours"], rows)
+
+
+def part_table(keep: Callable[[dict], bool], algorithm: bool = True, test: bool = False) -> Callable[[Made], str]:
+    def make(made: Made) -> str:
+        rows = []
+        for r, b, fr in chapter_rows(made, keep):
+            ours = final_eval_text(fr) + (f"; {r['ours_note']}" if r.get("ours_note") else "") if fr else r["ours"]
+            rows.append([r["chapter"], *([r["algorithm"]] if algorithm else []), command_cell(r), b["book"], ours,
+                         *([r["test"]] if test else [])])
+        return table(["Ch.", *(["Algorithm"] if algorithm else []), "Command", "Book", "Ours",
+                      *(["Test"] if test else [])], rows)
+
+    return make
+
+
+def chapter_of(r: dict) -> int:
+    return int(re.match(r"\d+", r["chapter"]).group())
+
+
+def t_tabular_speed(made: Made) -> str:
+    d = load("tabular_speed.json")
+    made.add("tabular_speed.json", d)
+    if "rows" in d:
+        rows = [[r["experiment"], r["plain"], r["ours"], r["speed_up"]] for r in d["rows"]]
+    else:  # benchmarks.tabular_speed's own output
+        rows = []
+        for key, e in d["experiments"].items():
+            rows.append([e.get("title", key), f"{num(e['baseline_s'], 1)} s", f"{num(e['ours_s'], 1)} s",
+                         ratio(e["baseline_s"] / e["ours_s"])])
+    return table(["Experiment (100 runs per budget)", "Plain per-run loop", "Ours", "Speed-up"], rows)
+
+
+def speed_rows(runs: dict, labels: dict, sides: list[str], target: float) -> list[list]:
+    rows = []
+    for side in sides:
+        rs = runs[side]
+        rows.append([labels[side], rng([r["sps"] for r in rs]), rng([r["sps_excl_eval"] for r in rs]),
+                     rng([r["frames_to_target"] for r in rs], f=kilo),
+                     rng([r["wall_s_to_target"] for r in rs], 1)])
+    return rows
+
+
+def t_dqn_speed(made: Made) -> str:
+    d = load("dqn_speed.json")
+    made.add("dqn_speed.json", d)
+    sides = list(d["runs"])
+    tg = num(d["settings"]["target"])
+    rows = speed_rows(d["runs"], d["labels"], sides, d["settings"]["target"])
+    for side, q in d["ratios"].items():
+        rows.append([f"ratio ours / {d['labels'][side]}", ratio(q.get("sps")), ratio(q.get("sps_excl_eval")),
+                     ratio(q.get("frames_to_target")), ratio(q.get("wall_s_to_target"))])
+    return table(["Implementation (same hyperparameters)", "SPS", "SPS without evaluation",
+                  f"frames to first eval ≥ {tg}", f"seconds to {tg}"], rows)
+
+
+def ppo_speed_file(made: Made, env: str) -> dict:
+    name, d = newest("ppo_speed*.json", lambda d: env in d.get("runs", {}))
+    made.add(name, d)
+    return d
+
+
+def t_ppo_speed_cartpole(made: Made) -> str:
+    d = ppo_speed_file(made, "cartpole")
+    tg = num(d["settings"]["target"])
+    rows = speed_rows(d["runs"]["cartpole"], d["labels"], ["ours", "plain"], d["settings"]["target"])
+    q = d["ratios"]["cartpole"]
+    rows.append(["ratio ours / plain", ratio(q.get("sps")), ratio(q.get("sps_excl_eval")),
+                 ratio(q.get("frames_to_target")), ratio(q.get("wall_s_to_target"))])
+    return table(["Implementation (same hyperparameters)", "SPS", "SPS without evaluation",
+                  f"frames to first eval ≥ {tg}", f"seconds to {tg}"], rows)
+
+
+SPLIT = dict(collect="collecting", env_step="of which gymnasium's step", gae="GAE", update="updates",
+             eval="evaluation", checkpoint_plot="checkpoint + plot")
+
+
+def split_table(d: dict, env: str) -> str:
+    rows = []
+    for side in ("ours", "plain"):
+        rs = d["runs"][env][side]
+        t = {k: statistics.median(r["timers"][k] for r in rs) for k in SPLIT}
+        rows.append([d["labels"][side], rng([r["sps"] for r in rs]), *(f"{num(t[k], 1)} s" for k in SPLIT),
+                     f"{num(statistics.median(r['wall_s'] for r in rs), 1)} s"])
+    return table(["Implementation", "SPS", *SPLIT.values(), "wall"], rows)
+
+
+def t_ppo_speed_halfcheetah(made: Made) -> str:
+    d = ppo_speed_file(made, "halfcheetah")
+    rows = []
+    for side in ("ours", "plain"):
+        rs = d["runs"]["halfcheetah"][side]
+        rows.append([d["labels"][side], rng([r["sps"] for r in rs]), rng([r["wall_s"] for r in rs], 1),
+                     rng([r["final_eval_return"] for r in rs]), rng([r.get("final_train_return") for r in rs])])
+    q = d["ratios"]["halfcheetah"]
+    rows.append(["ratio ours / plain", ratio(q.get("sps")), ratio(q.get("wall_s")), "", ""])
+    return table(["Implementation (same hyperparameters)", "SPS", "wall s", "final eval return",
+                  "final train return"], rows) + "\n\nWhere the time goes (seconds per run, median over seeds):\n\n" + \
+        split_table(d, "halfcheetah")
+
+
+def t_ppo_speed_split(made: Made) -> str:
+    return split_table(ppo_speed_file(made, "cartpole"), "cartpole")
+
+
+def t_ppo_speed(made: Made) -> str:
+    return (t_ppo_speed_cartpole(made) + "\n\nWhere the time goes in those CartPole runs (seconds per run, median "
+            "over seeds):\n\n" + t_ppo_speed_split(made) + "\n\nHalfCheetah-v5:\n\n" + t_ppo_speed_halfcheetah(made))
+
+
+def overhead_table(name: str) -> Callable[[Made], str]:
+    def make(made: Made) -> str:
+        d = load(name)
+        made.add(name, d)
+        rows = []
+        for piece, cases in d["ms"].items():
+            before = None  # each "now" or "(...)" case against the "before" case listed above it
+            for i, (case, v) in enumerate(cases.items()):
+                m = statistics.median(v)
+                if case.startswith("before"):
+                    before = m
+                rows.append([piece if i == 0 else "", case, rng(v, 3),
+                             ratio(m / before) if before and not case.startswith("before") else ""])
+        return table([f"Piece ({d['env']}, {d['num_envs']} envs)", "Case", "ms per call, median [min–max] over "
+                      f"{d['rounds']} rounds", "× before"], rows)
+
+    return make
+
+
+PEER_TASKS = {"cartpole": ("dqn-cartpole", "ppo-cartpole"), "halfcheetah": ("ppo-halfcheetah",),
+              "pong": ("dqn-pong",)}
+
+
+def t_peers(group: str) -> Callable[[Made], str]:
+    def make(made: Made) -> str:
+        rows = []
+        for task in PEER_TASKS[group]:
+            name, d = newest("peers_*.json", lambda d: task in d.get("runs", {}))
+            made.add(name, d)
+            st = d["settings"]["task_settings"][task]
+            target = st.get("target")
+            runs = d["runs"][task]
+            for i, side in enumerate(("ours", "sb3")):
+                rs = runs[side]
+                rows.append([st["title"] if i == 0 else "", d["labels"][side], kilo(rs[0]["budget"]),
+                             rng([r.get("wall_s_to_target") for r in rs], 1) if target else "—",
+                             rng([r["final_eval_return"] for r in rs], None),
+                             rng([r["best_eval_return"] for r in rs], None),
+                             rng([r["sps"] for r in rs]), rng([r["wall_s"] for r in rs], 1),
+                             rng([r.get("startup_s") for r in rs], 1)])
+            q = d["summary"][task]["ratios"]
+            rows.append(["", "**ours / SB3** (median of per-seed ratios)", "",
+                         f"**{ratio(q.get('wall_s_to_target'))}**" if target else "", "", "",
+                         f"**{ratio(q.get('sps'))}**", f"**{ratio(q.get('wall_s'))}**" if q.get("wall_s") else "",
+                         ""])
+        tg = next((num(d["settings"]["task_settings"][t].get("target")) for t in PEER_TASKS[group]
+                   if d["settings"]["task_settings"].get(t, {}).get("target")), None)
+        return table(["Task", "Side", "Budget", f"Wall s to {tg}" if tg else "Wall s to target", "Final eval",
+                      "Best eval", "SPS", "Whole run, s", "Start-up, s"], rows)
+
+    return make
+
+
+def t_mcts_speed(made: Made) -> str:
+    d = load("mcts_speed.json")
+    made.add("mcts_speed.json", d)
+    rows = d["rows"]
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    games = sorted({r["games"] for r in rows if r["side"] == "ours"})
+    out = []
+    for case in cases:
+        book = next((r for r in rows if r["case"] == case and r["side"] == "book"), None)
+        ours = {r["games"]: r for r in rows if r["case"] == case and r["side"] == "ours" and not r.get("compile")}
+        book_rate = book["sims_per_s"] if book else next(iter(ours.values()))["book_sims_per_s"]
+        best = max(r["sims_per_s"] for r in ours.values())
+        out.append([case, num(book_rate), *(num(ours[g]["sims_per_s"]) if g in ours else "—" for g in games),
+                    f"**{best / book_rate:.0f}×**" if best / book_rate >= 10 else f"{best / book_rate:.1f}×"])
+    return table(["Case (simulations per second)", "Book mcts_v2 (B = 1)", *(f"Ours B = {g}" for g in games),
+                  "Best ratio"], out)
+
+
+def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
+    def make(made: Made) -> str:
+        name = "distributed_scaling_halfcheetah.jsonl"
+        rows = load_rows(name)
+        if frames is not None:
+            rows = [r for r in rows if abs(r["frames"] - frames) < 0.05 * frames]
+        made.add(name, rows)
+        out = []
+        for f in sorted({r["frames"] for r in rows}):
+            for r in (r for r in rows if r["frames"] == f):
+                side = "`recipes.ppo`, one process" if r["side"] == "ppo" else \
+                    f"`recipes.distributed_ppo`, {r['num_actors']} actor{'s' if r['num_actors'] > 1 else ''}"
+                bcast = r.get("broadcast_put_ms", 0) + r.get("broadcast_fetch_ms", 0) if "num_actors" in r else None
+                out.append([side, kilo(f), num(r["sps"]), f"{num(r['wall_s'], 1)} s",
+                            num(r.get("frames_to_target")), f"{num(r.get('wall_to_target_s'), 1)} s",
+                            num(r["final"]), num(r["best"]),
+                            f"{num(r['learner_update_ms'])} ms" if "learner_update_ms" in r else "—",
+                            f"{num(r['rollout_wait_ms'])} ms" if "rollout_wait_ms" in r else "—",
+                            f"{num(bcast, 1)} ms" if bcast is not None else "—"])
+        target = num(rows[0].get("target"))
+        return table(["Side (64 envs in all)", "frames", "env frames/s", "wall", f"frames to {target}",
+                      f"wall to {target}", "final eval", "best eval", "learner update per iteration",
+                      "waiting for rollouts", "broadcast"], out)
+
+    return make
+
+
+def t_deep_sea(made: Made) -> str:
+    name = "deep_sea.jsonl"
+    rows = load_rows(name)
+    made.add(name, rows)
+    out = []
+    keys = sorted({(r["size"], r["method"]) for r in rows}, key=lambda k: (k[0], list(METHODS_ORDER).index(k[1])))
+    for size, method in keys:
+        rs = sorted((r for r in rows if r["size"] == size and r["method"] == method), key=lambda r: r["seed"])
+        solved = sum(r["final_eval_return"] >= 0.9 for r in rs)
+        out.append([size, method, f"{solved}/{len(rs)}", rng([r["frames_to_solve"] for r in rs]),
+                    ", ".join(num(r["final_eval_return"], 2) for r in rs), num(rs[0]["budget"])])
+    return table(["N", "method", "solved (final ≥ 0.9)", "frames to solve, median [min–max]",
+                  "final eval per seed", "budget"], out)
+
+
+METHODS_ORDER = ("ppo", "ppo_rnd", "ppo_rnd_no_int")
+
+
+def t_ppo_halfcheetah(made: Made) -> str:
+    rows = load_rows("distributed_scaling_halfcheetah.jsonl")
+    alone = max((r for r in rows if r["side"] == "ppo"), key=lambda r: r["frames"])
+    made.add("distributed_scaling_halfcheetah.jsonl", [alone])
+    name, peers = newest("peers_*.json", lambda d: "ppo-halfcheetah" in d.get("runs", {}))
+    made.add(name, peers)
+    sb = [r for r in peers["runs"]["ppo-halfcheetah"]["ours"]]
+    out = [[f"`recipes.ppo --env HalfCheetah-v5`, seed {alone['seed']}, alone on the machine (the one-process side "
+            f"of `benchmarks.distributed_scaling`)", f"**{num(alone['final'])}**", num(alone["best"]),
+            f"{alone['wall_s'] / 60:.1f} min", num(alone["sps"])]]
+    for r in sb:
+        out.append([f"the same recipe, seed {r['seed']}, in the Stable-Baselines3 comparison (`benchmarks.peers`)",
+                    num(r["final_eval_return"]), num(r["best_eval_return"]), f"{r['wall_s'] / 60:.1f} min",
+                    num(r["sps"])])
+    return table([f"Run ({kilo(alone['frames'])} steps)", "final eval", "best eval", "wall time", "SPS"], out)
+
+
+def t_versus_commit(made: Made) -> str:
+    name, d = newest("versus_*.json", lambda d: "cases" in d)
+    made.add(name, d)
+    commits = d.get("commits", {})
+    rows = []
+    for case, c in d["cases"].items():
+        reps = c.get("reps", [])
+        sides = [k for k in ("base", "this") if reps and k in reps[0]]
+        cells = []
+        for side in sides:
+            vals = [r[side].get("wall_s") for r in reps if isinstance(r.get(side), dict)]
+            cells.append(rng(vals, 1) + " s" if vals and vals[0] is not None else "—")
+        q = c.get("ratio") or c.get("ratios", {}).get("wall_s")
+        rows.append([case, *cells, ratio(q) if isinstance(q, (int, float)) else "—"])
+    return table(["Case", f"base ({commits.get('base', '?')})", f"this ({commits.get('this', '?')})",
+                  "this / base"], rows)
+
+
+TABLES: dict[str, Callable[[Made], str]] = {
+    # the README's chapter table: one line per chapter row, the learning rows' results from final_returns
+    "chapters": t_chapters,
+    "final_returns": t_final_returns,
+    # the Part tables, with the book's result and ours in full
+    "tabular_results": part_table(lambda r: chapter_of(r) <= 5),
+    "value_based_results": part_table(lambda r: 6 <= chapter_of(r) <= 8),
+    "policy_gradient_results": part_table(lambda r: 9 <= chapter_of(r) <= 11),
+    "distributed_ppo_results": part_table(lambda r: chapter_of(r) == 12, algorithm=False),
+    "rnd_results": part_table(lambda r: chapter_of(r) == 13, algorithm=False),
+    "board_results": part_table(lambda r: chapter_of(r) == 14 and not r["algorithm"].startswith("AlphaZero")),
+    "alphazero_results": part_table(lambda r: r["algorithm"].startswith("AlphaZero")),
+    # benchmarks
+    "tabular_speed": t_tabular_speed,
+    "dqn_speed": t_dqn_speed,
+    "ppo_speed": t_ppo_speed,
+    "ppo_speed_cartpole": t_ppo_speed_cartpole,
+    "ppo_speed_split": t_ppo_speed_split,
+    "ppo_speed_halfcheetah": t_ppo_speed_halfcheetah,
+    "ppo_halfcheetah": t_ppo_halfcheetah,
+    "overhead": overhead_table("overhead_cartpole.json"),
+    "overhead_cartpole": overhead_table("overhead_cartpole.json"),
+    "overhead_halfcheetah": overhead_table("overhead_halfcheetah.json"),
+    "peers": t_peers("cartpole"),
+    "peers_cartpole": t_peers("cartpole"),
+    "peers_halfcheetah": t_peers("halfcheetah"),
+    "peers_pong": t_peers("pong"),
+    "mcts_speed": t_mcts_speed,
+    "distributed_scaling": t_distributed_scaling(),
+    "distributed_scaling_300k": t_distributed_scaling(300_000),
+    "distributed_scaling_1m": t_distributed_scaling(1_000_000),
+    "deep_sea": t_deep_sea,
+    "versus_commit": t_versus_commit,
+}
+
+
+def render(name: str, page: Path) -> str:
+    """Table ``name`` as it belongs on ``page``: the table, then the line naming its data and command."""
+    if name not in TABLES:
+        raise KeyError(f"unknown table {name!r}; known: {', '.join(TABLES)}")
+    made = Made()
+    body = TABLES[name](made)
+    prefix = os.path.relpath(RESULTS, page.resolve().parent).replace(os.sep, "/") + "/"
+    return body + "\n\n" + made.line(prefix)
+
+
+# =====================================================================================================
+# Pages
+# =====================================================================================================
+def pages(root: Path = ROOT) -> list[Path]:
+    return [p for p in [root / "README.md", *sorted((root / "docs").rglob("*.md"))] if p.is_file()]
+
+
+def updated(path: Path) -> tuple[str, str, list[str]]:
+    """(old text, new text, names of the regions whose body changes)."""
+    text = path.read_text()
+    stale = []
+
+    def one(name: str) -> str:
+        new = render(name, path)
+        return new
+
+    new_text = fill(text, one)
+    if new_text != text:
+        for (name, s, e), (_, s2, e2) in zip(regions(text), regions(new_text)):
+            if text[s:e] != new_text[s2:e2]:
+                stale.append(name)
+    return text, new_text, stale
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.tables", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--check", action="store_true", help="change nothing; exit 1 if a region is out of date")
+    p.add_argument("--list", action="store_true", help="print the table names and exit")
+    p.add_argument("files", nargs="*", type=Path, help="pages to process (default README.md and docs/**/*.md)")
+    args = p.parse_args(argv)
+    if args.list:
+        print("\n".join(TABLES))
+        return 0
+    bad = 0
+    for path in args.files or pages():
+        try:
+            old, new, stale = updated(path)
+        except (RegionError, KeyError, FileNotFoundError) as e:
+            print(f"{path}: {e}", file=sys.stderr)
+            bad = 1
+            continue
+        rel = path.resolve().relative_to(ROOT) if path.resolve().is_relative_to(ROOT) else path
+        if args.check:
+            for name in stale:
+                print(f"{rel}: region {name!r} is out of date with its data; run python -m benchmarks.tables",
+                      file=sys.stderr)
+                bad = 1
+        elif new != old:
+            path.write_text(new)
+            print(f"{rel}: rewrote {', '.join(stale)}")
+    return bad
+
+
+if __name__ == "__main__":
+    sys.exit(main())
