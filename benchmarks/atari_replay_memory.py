@@ -11,7 +11,7 @@ Every ``--report-every`` transitions written it prints the process's resident me
 their anonymous/file-backed split, from /proc/self/status) and the time so far. Then it checks sampled
 stacks against the stream, times ``sample()`` of batches of 32, and prints PASS/FAIL for the goal: the buffer's
 resident memory, i.e. the process's peak RSS minus its RSS just before the buffer was made, below 8 GB (8e9
-bytes). It also says whether the whole process stayed below 8 GB: that includes ~0.78 GB of torch and torchrl
+bytes). It also says whether the whole process stayed below 8 GB: that includes torch's and torchrl's own
 (code and their own heap) that any training process carries anyway.
 Results also go to ``docs/results/atari_replay_memory.json``.
 """

@@ -2,7 +2,7 @@
 
     cd /work/main && .venv/bin/python -m benchmarks.atari_speed           # 8 envs, 3 rounds, a 5120-step dqn.train
     .venv/bin/python -m benchmarks.atari_speed --num-envs 4 --train-steps 8192
-    .venv/bin/python -m benchmarks.atari_speed --quick                    # smoke check, tiny budgets, < 30 s
+    .venv/bin/python -m benchmarks.atari_speed --quick                    # smoke check, tiny budgets
 
 All cases use N envs in one gymnasium ``SyncVectorEnv`` (SAME_STEP autoreset) of envs/gym_envs.py's Atari stack
 (``AtariPreprocessing``: 1-30 no-ops, frame skip 4 with max-pooling, 84×84 gray; the ``LifeLoss`` wrapper), and

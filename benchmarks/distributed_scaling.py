@@ -17,7 +17,7 @@ the frames and the wall time (the run's own clock, summary.json's eval_wall_s) t
 or above (HalfCheetah-v5 3,000, CartPole-v1 475), and for the Ray sides the learner's update time per iteration,
 the time the learner waited for the rollouts, and the broadcast of θ (put + the slowest actor's fetch).
 
-Projection (Amdahl, written in the README as a projection, not a measurement): one iteration with A actors, each
+Projection (Amdahl; a projection, not a measurement): one iteration with A actors, each
 on its own core, takes t(A) = t_roll + A·(t_learn,1 + t_bcast,1) — the rollout (T steps of E envs) runs in parallel,
 the learner's update grows with the batch (A·E·T frames) and the broadcast with the actors — so frames/s(A) =
 A·E·T / t(A), bounded by E·T / (t_learn,1 + t_bcast,1) however many actors. The per-actor learner and broadcast

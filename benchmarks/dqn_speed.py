@@ -2,7 +2,7 @@
 
     cd /work/main && .venv/bin/python -m benchmarks.dqn_speed              # 3 seeds, the recipe's 60k frames (minutes)
     .venv/bin/python -m benchmarks.dqn_speed --seeds 5 --plain-num-envs 8  # 5 seeds, only the 8-env plain row
-    .venv/bin/python -m benchmarks.dqn_speed --quick                       # smoke check, tiny budget, < 30 s
+    .venv/bin/python -m benchmarks.dqn_speed --quick                       # smoke check, tiny budget
 
 Sides, each run once per seed, one after the other (interleaved, in an order that rotates with the seed, so a
 change in the machine's load hits every side alike):

@@ -1,6 +1,6 @@
 """The headline continuous-control benchmark: PPO (recipes/ppo.py, CPU settings) on HalfCheetah-v5 for 1M steps.
 
-    .venv/bin/python -m benchmarks.ppo_halfcheetah                  # 1M steps, seed 0 (about 15-25 min on this CPU)
+    .venv/bin/python -m benchmarks.ppo_halfcheetah                  # 1M steps, seed 0
     .venv/bin/python -m benchmarks.ppo_halfcheetah --seeds 0 1 2    # several seeds, one after the other
     .venv/bin/python -m benchmarks.ppo_halfcheetah --frames 20000   # a short check
 

@@ -1,10 +1,10 @@
 """PPO on CartPole-v1 and HalfCheetah-v5: our TorchRL recipe (recipes/ppo.py) against a plain PyTorch + gymnasium
 PPO loop with the same hyperparameters.
 
-    .venv/bin/python -m benchmarks.ppo_speed                    # CartPole 3 seeds × 200k, HalfCheetah 1 × 100k (~8 min)
+    .venv/bin/python -m benchmarks.ppo_speed                    # CartPole 3 seeds; HalfCheetah 1 seed × 100k
     .venv/bin/python -m benchmarks.ppo_speed --envs cartpole --seeds 5            # CartPole only, 5 seeds
     .venv/bin/python -m benchmarks.ppo_speed --envs halfcheetah --halfcheetah-frames 200192   # (not 200000: --help)
-    .venv/bin/python -m benchmarks.ppo_speed --quick             # smoke check, 2 batches per run, ~10 s
+    .venv/bin/python -m benchmarks.ppo_speed --quick             # smoke check, 2 batches per run
 
 Sides, each run once per seed, one after the other (interleaved, the order rotating with the seed, so a change in
 the machine's load hits both alike):

@@ -502,6 +502,63 @@ def t_deep_sea(made: Made) -> str:
                   "final eval per seed", "budget"], out)
 
 
+def t_pg_lr_anneal(made: Made) -> str:
+    d = load("ablation_pg_lr_anneal.json")
+    made.add("ablation_pg_lr_anneal.json", d)
+    rows = [[r["label"], by_seed(r["constant_lr"]["final"], r["constant_lr"]["seeds"], None),
+             ", ".join(num(v, None) for v in r["annealed"]["final"])] for r in d["rows"]]
+    return table(["Recipe", "Constant lr, by seed", "Annealed (the defaults), same seeds"], rows)
+
+
+def t_linear_mc_alpha(made: Made) -> str:
+    d = load("ablation_linear_mc_alpha.json")
+    made.add("ablation_linear_mc_alpha.json", d)
+    rows = []
+    for r in d["rows"]:
+        vals = (", ".join(num(v, None) for v in r["final"]) if r["seeds"] == list(range(5))
+                else ", ".join(f"{s}: {num(v, None)}" for s, v in zip(r["seeds"], r["final"])))
+        rows.append([f"**{r['label']}**", f"**{vals}**"] if r.get("default") else [r["label"], vals])
+    return table(["α, truncation", "Final evaluation (seeds 0-4, or the seeds named)"], rows)
+
+
+def t_actor_critic_changes(made: Made) -> str:
+    d = load("ablation_actor_critic.json")
+    made.add("ablation_actor_critic.json", d)
+    rows = [[r["label"], ", ".join(f"{s}: {num(v, None)}" for s, v in zip(r["seeds"], r["final"]))]
+            for r in d["rows"]]
+    return table(["Change (lr 3e-4, 200k frames)", "Final evaluation, by seed"], rows)
+
+
+def t_montezuma_cpu(made: Made) -> str:
+    d = load("montezuma_cpu.json")
+    made.add("montezuma_cpu.json", d)
+    rows = [[r["side"], r["frames"], r["wall"], r["score"], r["rooms_visited"]] for r in d["rows"]]
+    return table(["", "frames (agent steps)", "wall", "score (final eval, 3 episodes)", "rooms visited per episode"],
+                 rows)
+
+
+def t_distributed_ppo_results(made: Made) -> str:
+    """Chapter 12's row, then one row per distributed_scaling run (HalfCheetah-v5, the sides one after the other)."""
+    out = part_table(lambda r: chapter_of(r) == 12, algorithm=False)(made)
+    name = "distributed_scaling_halfcheetah.jsonl"
+    rows = load_rows(name)
+    made.add(name, rows)
+    for command in dict.fromkeys(r["command"] for r in rows):
+        rs = [r for r in rows if r["command"] == command]
+        target = num(rs[0].get("target"))
+        sides = []
+        for r in sorted(rs, key=lambda r: -r.get("num_actors", 0)):
+            who = (f"{r['num_actors']} actor{'s' if r['num_actors'] > 1 else ''}" if "num_actors" in r
+                   else "one process")
+            reach = (f", {target} first reached at {kilo(r['frames_to_target'])} frames, "
+                     f"{num(r['wall_to_target_s'], 1)} s" if r.get("frames_to_target") else "")
+            sides.append(f"{who} final eval {num(r['final'])}{reach}")
+        seeds = sorted({r["seed"] for r in rs})
+        out += (f"\n| 12 | `{command}` (HalfCheetah-v5, 64 envs in all, {kilo(rs[0]['frames'])} frames a side) | — | "
+                f"{seed_span(seeds)}: " + "; ".join(sides) + " |")
+    return out
+
+
 METHODS_ORDER = ("ppo", "ppo_rnd", "ppo_rnd_no_int")
 
 
@@ -544,13 +601,16 @@ TABLES: dict[str, Callable[[Made], str]] = {
     # the README's chapter table: one line per chapter row, the learning rows' results from final_returns
     "chapters": t_chapters,
     "final_returns": t_final_returns,
+    "pg_lr_anneal": t_pg_lr_anneal,
+    "linear_mc_alpha": t_linear_mc_alpha,
+    "actor_critic_changes": t_actor_critic_changes,
     # the Part tables, with the book's result and ours in full
     "tabular_results": part_table(lambda r: chapter_of(r) <= 5),
     "value_based_results": part_table(lambda r: 6 <= chapter_of(r) <= 8),
     "policy_gradient_results": part_table(lambda r: 9 <= chapter_of(r) <= 11),
-    "distributed_ppo_results": part_table(lambda r: chapter_of(r) == 12, algorithm=False),
+    "distributed_ppo_results": t_distributed_ppo_results,
     "rnd_results": part_table(lambda r: chapter_of(r) == 13, algorithm=False),
-    "board_results": part_table(lambda r: chapter_of(r) == 14 and not r["algorithm"].startswith("AlphaZero")),
+    "mcts_results": part_table(lambda r: chapter_of(r) == 14 and not r["algorithm"].startswith("AlphaZero")),
     "alphazero_results": part_table(lambda r: r["algorithm"].startswith("AlphaZero")),
     # benchmarks
     "tabular_speed": t_tabular_speed,
@@ -572,6 +632,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),
     "deep_sea": t_deep_sea,
+    "montezuma_cpu": t_montezuma_cpu,
     "versus_commit": t_versus_commit,
 }
 

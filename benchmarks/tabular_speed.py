@@ -2,7 +2,7 @@
 
     cd /work/main && .venv/bin/python -m benchmarks.tabular_speed             # baseline on 5 of the 100 runs
     .venv/bin/python -m benchmarks.tabular_speed --full                      # baseline on all 100 runs (slow)
-    .venv/bin/python -m benchmarks.tabular_speed --quick                     # smoke check, tiny budgets, < 30 s
+    .venv/bin/python -m benchmarks.tabular_speed --quick                     # smoke check, tiny budgets
 
 Each experiment is run twice, back to back, on the service-dog MDP (γ 0.9):
 
