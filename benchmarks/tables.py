@@ -304,11 +304,16 @@ def t_tabular_speed(made: Made) -> str:
     made.add("tabular_speed.json", d)
     if "rows" in d:
         rows = [[r["experiment"], r["plain"], r["ours"], r["speed_up"]] for r in d["rows"]]
-    else:  # benchmarks.tabular_speed's own output
-        rows = []
-        for key, e in d["experiments"].items():
-            rows.append([e.get("title", key), f"{num(e['baseline_s'], 1)} s", f"{num(e['ours_s'], 1)} s",
-                         ratio(e["baseline_s"] / e["ours_s"])])
+    else:  # benchmarks.tabular_speed's own output: the plain loop timed on some runs, scaled to 100
+        def secs(x: float) -> str:
+            return f"{x:.2g} s" if x < 10 else f"{num(x, 1 if x < 100 else 0)} s"
+
+        rows = [[e["experiment"], secs(e["baseline_s_100_runs"]), secs(e["ours_s"]), f"{e['speedup']:.1f}×"]
+                for e in d["experiments"]]
+        if d.get("table_5_3_vs_book"):
+            b = d["table_5_3_vs_book"]
+            rows.append([f"**Table 5.3 against the book's own code ({num(b['book_s'])} s)**", "",
+                         f"{num(b['ours_s'], 1)} s", f"**{b['speedup']:.1f}×**"])
     return table(["Experiment (100 runs per budget)", "Plain per-run loop", "Ours", "Speed-up"], rows)
 
 
@@ -580,21 +585,29 @@ def t_ppo_halfcheetah(made: Made) -> str:
 
 
 def t_versus_commit(made: Made) -> str:
-    name, d = newest("versus_*.json", lambda d: "cases" in d)
+    """benchmarks.versus_commit: whole default runs and the overhead benchmark's pieces, this tree against a base
+    commit's, back to back (median [min–max] over repetitions)."""
+    name, d = newest("versus_*.json", lambda d: "cases" in d and "commits" in d)
     made.add(name, d)
-    commits = d.get("commits", {})
+    this, base = d["commits"].get("this"), d["commits"].get("base")
     rows = []
-    for case, c in d["cases"].items():
-        reps = c.get("reps", [])
-        sides = [k for k in ("base", "this") if reps and k in reps[0]]
-        cells = []
-        for side in sides:
-            vals = [r[side].get("wall_s") for r in reps if isinstance(r.get(side), dict)]
-            cells.append(rng(vals, 1) + " s" if vals and vals[0] is not None else "—")
-        q = c.get("ratio") or c.get("ratios", {}).get("wall_s")
-        rows.append([case, *cells, ratio(q) if isinstance(q, (int, float)) else "—"])
-    return table(["Case", f"base ({commits.get('base', '?')})", f"this ({commits.get('this', '?')})",
-                  "this / base"], rows)
+    for case, data in d["cases"].items():
+        reps = data["reps"]
+        if case == "overhead":
+            for key in reps["this"][0]:
+                t = [r[key] for r in reps["this"]]
+                b = [r[key] for r in reps["base"] if key in r]
+                if b:
+                    label = f"overhead, {key.split(' (')[0]}: {data['names']['this'][key]}"
+                    rows.append([label, rng(t, 3) + " ms", rng(b, 3) + " ms",
+                                 ratio(statistics.median(t) / statistics.median(b)), ""])
+            continue
+        t = [r["wall_time_s"] for r in reps["this"]]
+        b = [r["wall_time_s"] for r in reps["base"]]
+        evals = " \\| ".join(", ".join(num(r["final_eval"], 1) for r in reps[side]) for side in ("this", "base"))
+        rows.append([f"`{' '.join(['python -m', *data['args']])}`", rng(t, 1) + " s", rng(b, 1) + " s",
+                     ratio(statistics.median(t) / statistics.median(b)), evals])
+    return table(["Case", f"this ({this})", f"base ({base})", "this / base", "final eval (this \\| base)"], rows)
 
 
 TABLES: dict[str, Callable[[Made], str]] = {
