@@ -3,7 +3,7 @@ framework-overhead benchmark, each case run in both trees in turn (the order alt
 so that a change in the machine's load hits both alike.
 
     git worktree add /tmp/base 5801370                          # the commit to compare against, once
-    .venv/bin/python -m benchmarks.versus_commit --base /tmp/base           # every case, 2 repetitions (~25 min)
+    .venv/bin/python -m benchmarks.versus_commit --base /tmp/base           # every case, 2 repetitions
     .venv/bin/python -m benchmarks.versus_commit --base /tmp/base --cases ppo_cartpole --reps 3
     .venv/bin/python -m benchmarks.versus_commit --base /tmp/base --quick   # smoke check, tiny budgets
 
@@ -19,7 +19,8 @@ Cases (``--cases``; each is one command line, run with this project's Python in 
 
 Reported: per case and side, the median [min–max] wall time over repetitions, this/base ratio of the medians, and
 the final evaluation return (the same seed in both trees; equal where the change keeps runs bit-identical).
-Results: a table on stdout and ``--out`` (JSON: command, date, both commits, load averages, every repetition).
+Results: a table on stdout and ``--out`` (JSON: command, date, both commits, machine, load averages, every
+repetition; by default docs/results/versus_<base commit>.json, where benchmarks.tables reads it).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from benchmarks.common import fmt_range, loadavg, log, median, write_results
+from benchmarks.common import default_out, fmt_range, loadavg, log, median, write_results
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNS = {
@@ -86,7 +87,8 @@ def main(argv: list[str] | None = None) -> dict:
                    help=f"which cases (default all: {', '.join(CASES)})")
     p.add_argument("--reps", type=int, default=2, help="repetitions of each case in each tree (default 2)")
     p.add_argument("--quick", action="store_true", help="tiny budgets: checks that the script runs, measures nothing")
-    p.add_argument("--out", type=Path, default=Path("benchmarks/out/versus_commit.json"), help="results JSON")
+    p.add_argument("--out", type=Path, default=None,
+                   help="results JSON (default docs/results/versus_<base commit>.json; --quick: benchmarks/out/)")
     args = p.parse_args(argv)
     base = args.base.resolve()
     if not (base / "recipes" / "ppo.py").is_file():
@@ -118,7 +120,8 @@ def main(argv: list[str] | None = None) -> dict:
                                                paths=result.get("paths")))
                     record["load"].append(loadavg())
             record["cases"][case] = dict(args=module_args, reps=reps, **({"names": names} if names else {}))
-    write_results(args.out, record)
+    out = args.out or default_out(f"versus_{record['commits']['base']}.json", args.quick)
+    write_results(out, record)
     print_table(record)
     return record
 
