@@ -62,10 +62,14 @@ def regions(text: str) -> list[tuple[str, int, int]]:
 
 
 def fill(text: str, render: Callable[[str], str]) -> str:
-    """``text`` with the body of every region replaced by ``render(name)`` (between blank lines)."""
+    """``text`` with the body of every region replaced by ``render(name)`` (between blank lines), indented as its
+    opening marker is (a region inside a list item stays in it)."""
     out, pos = [], 0
     for name, start, end in regions(text):
-        out += [text[pos:start], "\n\n", render(name).strip("\n"), "\n\n"]
+        line_start = text.rfind("\n", 0, start) + 1
+        indent = re.match(r"[ \t]*", text[line_start:]).group()
+        body = "\n".join(indent + line if line else "" for line in render(name).strip("\n").split("\n"))
+        out += [text[pos:start], "\n\n", body, "\n\n", indent]
         pos = end
     out.append(text[pos:])
     return "".join(out)
@@ -583,6 +587,16 @@ def t_distributed_ppo_results(made: Made) -> str:
         out += (f"\n| 12 | `{command}` (HalfCheetah-v5, 64 envs in all, {kilo(rs[0]['frames'])} frames a side) | — | "
                 f"{seed_span(seeds)}: " + "; ".join(sides) + " |")
     return out
+
+
+def transcribed(name: str) -> Callable[[Made], str]:
+    """A table kept as data as it was written (``header`` and ``rows``), e.g. history transcribed from the README."""
+    def make(made: Made) -> str:
+        d = load(name)
+        made.add(name, d)
+        return table(d["header"], d["rows"])
+
+    return make
 
 
 METHODS_ORDER = ("ppo", "ppo_rnd", "ppo_rnd_no_int")

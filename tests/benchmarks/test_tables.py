@@ -70,3 +70,9 @@ def test_every_data_file_says_how_it_was_made():
         for r in records:  # a field may be null where it was not recorded, never absent
             missing = {"command", "date", "commit", "machine"} - set(r)
             assert not missing, f"{path.name} lacks {sorted(missing)}"
+
+
+def test_a_region_inside_a_list_item_keeps_its_indentation():
+    text = "- an item:\n\n  <!-- generated: a -->\n  <!-- /generated: a -->\n- next\n"
+    assert tables.fill(text, lambda n: "| x |\n|---|") == (
+        "- an item:\n\n  <!-- generated: a -->\n\n  | x |\n  |---|\n\n  <!-- /generated: a -->\n- next\n")
