@@ -23,6 +23,7 @@ import os
 import re
 import statistics
 import sys
+import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
@@ -192,7 +193,8 @@ class Made:
     def line(self, prefix: str) -> str:
         parts = [f"[{name}]({prefix}{name})" + (f" ({how})" if (how := self.how(rows)) else "")
                  for name, rows in self.files]
-        return "Made by `python -m benchmarks.tables` from " + "; ".join(parts) + "."
+        return textwrap.fill("Made by `python -m benchmarks.tables` from " + "; ".join(parts) + ".", width=116,
+                             break_long_words=False, break_on_hyphens=False)
 
 
 # =====================================================================================================
@@ -276,20 +278,25 @@ def t_chapters(made: Made) -> str:
     for h in d["headline"]:
         ours = h.get("ours")
         src = h.get("ours_from")
-        if src and src.startswith("final_returns:"):
+        if src and src.startswith("final_returns:"):  # compact: the env named where the book's is another
             recipe, env = src.split(":", 1)[1].split("@")
             fr = finals[(recipe, env)]
-            solved = sum(v >= fr["threshold"] for v in fr["final"])
-            ours = f"{env.split('-v')[0]} {by_seed(fr['final'])} ({solved}/{len(fr['final'])} ≥ {num(fr['threshold'])})"
+            name, vals = env.split("-v")[0], fr["final"]
+            prefix = "" if name in h["book"] else f"{name} "
+            if len(set(vals)) == 1:
+                n = len(vals)
+                ours = f"{prefix}{vals[0]:.0f} ×{n}" if prefix else f"{vals[0]:.0f} on {n}/{n} seeds"
+            else:
+                ours = prefix + ", ".join(f"{v:.0f}" for v in vals)
         elif src == "distributed_scaling:ppo":
             r = max((r for r in load_rows("distributed_scaling_halfcheetah.jsonl") if r["side"] == "ppo"),
                     key=lambda r: r["frames"])
             made.add("distributed_scaling_halfcheetah.jsonl", [r])
-            ours = f"HalfCheetah {num(r['final'])} ({kilo(r['frames'])} frames, seed {r['seed']})"
+            ours = f"HalfCheetah {num(r['final'])}"
         elif src == "deep_sea:ppo_rnd@16":
             rs = [r for r in load_rows("deep_sea.jsonl") if r["method"] == "ppo_rnd" and r["size"] == 16]
             made.add("deep_sea.jsonl", rs)
-            ours = f"DeepSea 16: {by_seed([r['final_eval_return'] for r in rs], None, 2)}"
+            ours = f"DeepSea {by_seed([r['final_eval_return'] for r in rs], None, 2)}"
         rows.append([f"[{h['chapter']}][{h['page']}]", h["recipe"], f"`{h['command']}`", h["book"], ours])
     return table(["Ch.", "Recipe", "Command", "Book", "Ours"], rows)
 
@@ -684,6 +691,8 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "deep_sea": t_deep_sea,
     "montezuma_cpu": t_montezuma_cpu,
     "versus_commit": t_versus_commit,
+    # history (docs/changelog.md), kept as it was measured
+    "issue14_history": transcribed("history_issue14.json"),
 }
 
 
