@@ -190,11 +190,15 @@ class Made:
         dates = distinct("date", lambda d: str(d)[:10] if d else None)
         return ", ".join(p for p in [" and ".join(commands), ", ".join(dates), *sources] if p)
 
-    def line(self, prefix: str) -> str:
-        parts = [f"[{name}]({prefix}{name})" + (f" ({how})" if (how := self.how(rows)) else "")
+    def line(self, prefix: str, short: bool = False) -> str:
+        """The line under a table; ``short`` (the README, read first): the files only, their commands and dates
+        being on the documentation's pages and in the files."""
+        parts = [f"[{name}]({prefix}{name})" + ("" if short or not (how := self.how(rows)) else f" ({how})")
                  for name, rows in self.files]
-        return textwrap.fill("Made by `python -m benchmarks.tables` from " + "; ".join(parts) + ".", width=116,
-                             break_long_words=False, break_on_hyphens=False)
+        text = "Made by `python -m benchmarks.tables` from " + ("; " if not short else ", ").join(parts) + "."
+        if short:
+            text += " Each file holds its commands, dates, commits and machine."
+        return textwrap.fill(text, width=116, break_long_words=False, break_on_hyphens=False)
 
 
 # =====================================================================================================
@@ -703,7 +707,7 @@ def render(name: str, page: Path) -> str:
     made = Made()
     body = TABLES[name](made)
     prefix = os.path.relpath(RESULTS, page.resolve().parent).replace(os.sep, "/") + "/"
-    return body + "\n\n" + made.line(prefix)
+    return body + "\n\n" + made.line(prefix, short=page.name == "README.md")
 
 
 # =====================================================================================================
