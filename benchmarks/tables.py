@@ -246,6 +246,30 @@ def t_final_returns(made: Made) -> str:
                   "Wall per run"], rows)
 
 
+def t_final_returns_heldout(made: Made) -> str:
+    """The same defaults on seeds nobody chose them on (5-9; benchmarks.final_returns --tag heldout) beside the
+    seeds 0-4 they were chosen on; a task not measured on held-out seeds yet is left out."""
+    data = final_returns_data(made)
+    rows = []
+    for (recipe, env), r in data.items():
+        name = f"final_returns/{recipe}@{env}-heldout.jsonl"
+        if not (RESULTS / name).is_file():
+            continue
+        held = {h["seed"]: h for h in load_rows(name)}  # the last row of each seed
+        if not held:
+            continue
+        made.add(name, list(held.values()))
+        hs = [held[k] for k in sorted(held)]
+        finals = [h["final"] for h in hs]
+        solved = sum(v >= r["threshold"] for v in r["final"])
+        solved_held = sum(v >= r["threshold"] for v in finals)
+        rows.append([f"`{recipe}`", f"{env}, {r['budget']}",
+                     f"{by_seed(r['final'], r['seeds'])} (**{solved}/{len(r['final'])}**)",
+                     f"{by_seed(finals, [h['seed'] for h in hs])} (**{solved_held}/{len(hs)}**)"])
+    return table(["Recipe", "Env, budget", "Final evaluation, seeds the defaults were chosen on (solved)",
+                  "Final evaluation, held-out seeds (solved)"], rows)
+
+
 RECIPE_COMMAND = re.compile(r"^python -m recipes\.([a-z_0-9]+)$")
 
 
@@ -661,6 +685,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "chapters": t_chapters,
     "chapters_all": t_chapters_all,
     "final_returns": t_final_returns,
+    "final_returns_heldout": t_final_returns_heldout,
     "pg_lr_anneal": t_pg_lr_anneal,
     "linear_mc_alpha": t_linear_mc_alpha,
     "actor_critic_changes": t_actor_critic_changes,
