@@ -171,6 +171,7 @@ class Made:
 
     def __init__(self):
         self.files: list[tuple[str, dict]] = []
+        self.groups: list[str] = []  # many files of one pattern, named once
 
     def add(self, name: str, data: dict | list) -> None:
         """A JSON file's data, or the rows of a JSON-lines file that the table uses (each carries its own
@@ -194,7 +195,7 @@ class Made:
         """The line under a table; ``short`` (the README, read first): the files only, their commands and dates
         being on the documentation's pages and in the files."""
         parts = [f"[{name}]({prefix}{name})" + ("" if short or not (how := self.how(rows)) else f" ({how})")
-                 for name, rows in self.files]
+                 for name, rows in self.files] + self.groups
         text = "Made by `python -m benchmarks.tables` from " + ("; " if not short else ", ").join(parts) + "."
         if short:
             text += " Each file holds its commands, dates, commits and machine."
@@ -250,7 +251,7 @@ def t_final_returns_heldout(made: Made) -> str:
     """The same defaults on seeds nobody chose them on (5-9; benchmarks.final_returns --tag heldout) beside the
     seeds 0-4 they were chosen on; a task not measured on held-out seeds yet is left out."""
     data = final_returns_data(made)
-    rows = []
+    rows, dates = [], set()
     for (recipe, env), r in data.items():
         name = f"final_returns/{recipe}@{env}-heldout.jsonl"
         if not (RESULTS / name).is_file():
@@ -258,14 +259,16 @@ def t_final_returns_heldout(made: Made) -> str:
         held = {h["seed"]: h for h in load_rows(name)}  # the last row of each seed
         if not held:
             continue
-        made.add(name, list(held.values()))
         hs = [held[k] for k in sorted(held)]
+        dates.update(str(h.get("date"))[:10] for h in hs if h.get("date"))
         finals = [h["final"] for h in hs]
         solved = sum(v >= r["threshold"] for v in r["final"])
         solved_held = sum(v >= r["threshold"] for v in finals)
         rows.append([f"`{recipe}`", f"{env}, {r['budget']}",
                      f"{by_seed(r['final'], r['seeds'])} (**{solved}/{len(r['final'])}**)",
                      f"{by_seed(finals, [h['seed'] for h in hs])} (**{solved_held}/{len(hs)}**)"])
+    made.groups.append("the files `final_returns/<recipe>@<env>-heldout.jsonl` (`python -m benchmarks.final_returns "
+                       "<recipe>@<env> --seeds 5 6 7 8 9 --tag heldout`, " + ", ".join(sorted(dates)) + ")")
     return table(["Recipe", "Env, budget", "Final evaluation, seeds the defaults were chosen on (solved)",
                   "Final evaluation, held-out seeds (solved)"], rows)
 
