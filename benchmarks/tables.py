@@ -28,6 +28,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from benchmarks.common import RESULTS, ROOT
+from benchmarks.versus_commit import comparisons
 from recipes.common.solved import threshold
 
 START = re.compile(r"<!-- generated: ([A-Za-z0-9_.-]+) -->")
@@ -664,22 +665,13 @@ def t_versus_commit(made: Made) -> str:
     made.add(name, d)
     this, base = d["commits"].get("this"), d["commits"].get("base")
     rows = []
-    for case, data in d["cases"].items():
-        reps = data["reps"]
-        if case == "overhead":
-            for key in reps["this"][0]:
-                t = [r[key] for r in reps["this"]]
-                b = [r[key] for r in reps["base"] if key in r]
-                if b:
-                    label = f"overhead, {key.split(' (')[0]}: {data['names']['this'][key]}"
-                    rows.append([label, rng(t, 3) + " ms", rng(b, 3) + " ms",
-                                 ratio(statistics.median(t) / statistics.median(b)), ""])
-            continue
-        t = [r["wall_time_s"] for r in reps["this"]]
-        b = [r["wall_time_s"] for r in reps["base"]]
-        evals = " \\| ".join(", ".join(num(r["final_eval"], 1) for r in reps[side]) for side in ("this", "base"))
-        rows.append([f"`{' '.join(['python -m', *data['args']])}`", rng(t, 1) + " s", rng(b, 1) + " s",
-                     ratio(statistics.median(t) / statistics.median(b)), evals])
+    for c in comparisons(d):
+        digits = 3 if c["unit"] == "ms" else 1
+        label = f"overhead, {c['label']}" if c["evals"] is None else f"`{' '.join(['python -m', *c['args']])}`"
+        evals = "" if c["evals"] is None else " \\| ".join(
+            ", ".join(num(v, 1) for v in c["evals"][side]) for side in ("this", "base"))
+        rows.append([label, f"{rng(c['this'], digits)} {c['unit']}", f"{rng(c['base'], digits)} {c['unit']}",
+                     ratio(statistics.median(c["this"]) / statistics.median(c["base"])), evals])
     return table(["Case", f"this ({this})", f"base ({base})", "this / base", "final eval (this \\| base)"], rows)
 
 

@@ -126,26 +126,37 @@ def main(argv: list[str] | None = None) -> dict:
     return record
 
 
-def print_table(record: dict) -> None:
-    print(f"\nthis {record['commits']['this']} against base {record['commits']['base']}; "
-          "median [min-max] over repetitions; ratio = this / base")
-    print(f"{'case':<44} {'this':>22} {'base':>22} {'ratio':>6}   final eval (this | base)")
+def comparisons(record: dict) -> list[dict]:
+    """One row per compared thing of a record: a whole run (its case name, its wall times in s, its final evaluations
+    per side) or a piece of the overhead benchmark (section and this tree's case name, ms per call); ``this`` and
+    ``base`` are the values over repetitions. Both this benchmark's table and benchmarks.tables' are made of these."""
+    rows = []
     for case, data in record["cases"].items():
         reps = data["reps"]
         if case == "overhead":
             for key in reps["this"][0]:
-                this = [r[key] for r in reps["this"]]
                 base = [r[key] for r in reps["base"] if key in r]
                 if base:
-                    label = f"{key.split(' (')[0]}: {data['names']['this'][key]}"
-                    print(f"{label:<44.44} {fmt_range(this, '.3f') + ' ms':>22} "
-                          f"{fmt_range(base, '.3f') + ' ms':>22} {median(this) / median(base):>6.2f}")
+                    rows.append(dict(case=case, label=f"{key.split(' (')[0]}: {data['names']['this'][key]}",
+                                     unit="ms", this=[r[key] for r in reps["this"]], base=base, evals=None))
             continue
-        this = [r["wall_time_s"] for r in reps["this"]]
-        base = [r["wall_time_s"] for r in reps["base"]]
-        evals = " | ".join(",".join(f"{r['final_eval']:.1f}" for r in reps[s]) for s in ("this", "base"))
-        print(f"{case:<44} {fmt_range(this, '.1f') + ' s':>22} {fmt_range(base, '.1f') + ' s':>22} "
-              f"{median(this) / median(base):>6.2f}   {evals}")
+        rows.append(dict(case=case, label=case, args=data["args"], unit="s",
+                         this=[r["wall_time_s"] for r in reps["this"]], base=[r["wall_time_s"] for r in reps["base"]],
+                         evals={side: [r["final_eval"] for r in reps[side]] for side in ("this", "base")}))
+    return rows
+
+
+def print_table(record: dict) -> None:
+    print(f"\nthis {record['commits']['this']} against base {record['commits']['base']}; "
+          "median [min-max] over repetitions; ratio = this / base")
+    print(f"{'case':<44} {'this':>22} {'base':>22} {'ratio':>6}   final eval (this | base)")
+    for row in comparisons(record):
+        spec = ".3f" if row["unit"] == "ms" else ".1f"
+        evals = "" if row["evals"] is None else "   " + " | ".join(
+            ",".join(f"{v:.1f}" for v in row["evals"][side]) for side in ("this", "base"))
+        print(f"{row['label']:<44.44} {fmt_range(row['this'], spec) + ' ' + row['unit']:>22} "
+              f"{fmt_range(row['base'], spec) + ' ' + row['unit']:>22} "
+              f"{median(row['this']) / median(row['base']):>6.2f}{evals}")
 
 
 if __name__ == "__main__":
