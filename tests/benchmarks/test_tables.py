@@ -44,7 +44,9 @@ def test_a_table_out_of_date_with_its_data_fails_the_check_naming_file_and_regio
     assert "page.md: region 'deep_sea' is out of date with its data" in err
     assert "| stale |" in page.read_text()  # --check changes nothing
     assert tables.main([str(page)]) == 0 and tables.main(["--check", str(page)]) == 0
-    text = page.read_text()
+    # unwrapped: where the line under the table breaks depends on the relative path from the page to docs/results/,
+    # so on where the checkout and the tmp folder lie
+    text = " ".join(page.read_text().split())
     assert "| N | method |" in text and "[deep_sea.jsonl](" in text and "python -m benchmarks.deep_sea" in text
 
 
