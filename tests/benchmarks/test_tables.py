@@ -58,8 +58,8 @@ def test_an_unknown_table_name_fails_the_check(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name", list(tables.TABLES))
-def test_every_table_renders_from_the_data_files(name, tmp_path):
-    out = tables.render(name, tmp_path / "page.md")
+def test_every_table_renders_from_the_data_files(name):
+    out = tables.render(name, RESULTS.parent / "page.md")  # as on a docs/ page (render only reads the data)
     made = " ".join(out.split("\n\n")[-1].split())  # the paragraph under the table, unwrapped
     assert out.startswith("| ") and made.startswith("Made by `python -m benchmarks.tables` from [")
     assert all(len(line) <= 120 for line in out.split("\n") if not line.startswith("|"))  # pages' line limit
