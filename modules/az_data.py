@@ -14,6 +14,7 @@ planes the network reads are built at sampling time (``observation``).
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, RandomSampler, ReplayBuffer
@@ -24,13 +25,17 @@ def position_buffer(capacity: int, batch_size: int) -> ReplayBuffer:
     return ReplayBuffer(storage=LazyTensorStorage(capacity), sampler=RandomSampler(), batch_size=batch_size)
 
 
-def positions(stones, black_to_play, pi, z) -> TensorDict:
+def positions(stones, black_to_play, pi, z, policy_weight=None) -> TensorDict:
     """A TensorDict [P] of positions from numpy arrays: stones (P, 8, N, N) int8, black_to_play (P,), π (P, A),
-    z (P,)."""
+    z (P,), and with playout caps policy_weight (P,): 1 where π is a policy target, 0 where only z trains (a fast
+    search's move; without the key every π is a target)."""
     stones = torch.as_tensor(stones, dtype=torch.int8)
-    return TensorDict({"stones": stones, "black_to_play": torch.as_tensor(black_to_play, dtype=torch.bool),
-                       "pi": torch.as_tensor(pi, dtype=torch.float16), "z": torch.as_tensor(z, dtype=torch.float32)},
-                      batch_size=[stones.shape[0]])
+    out = TensorDict({"stones": stones, "black_to_play": torch.as_tensor(black_to_play, dtype=torch.bool),
+                      "pi": torch.as_tensor(pi, dtype=torch.float16), "z": torch.as_tensor(z, dtype=torch.float32)},
+                     batch_size=[stones.shape[0]])
+    if policy_weight is not None:
+        out["policy_weight"] = torch.as_tensor(np.asarray(policy_weight), dtype=torch.float32)
+    return out
 
 
 def observation(stones: torch.Tensor, black_to_play: torch.Tensor) -> torch.Tensor:
@@ -65,5 +70,8 @@ def augment(batch: TensorDict, board_size: int, generator: torch.Generator | Non
         if len(idx):
             stones[idx] = dihedral(stones[idx], k)
             pi[idx] = transform_pi(pi[idx], k, board_size)
-    return TensorDict({"observation": observation(stones, batch["black_to_play"]), "pi": pi, "z": batch["z"],
-                       "symmetry": ks}, batch_size=batch.batch_size)
+    out = TensorDict({"observation": observation(stones, batch["black_to_play"]), "pi": pi, "z": batch["z"],
+                      "symmetry": ks}, batch_size=batch.batch_size)
+    if "policy_weight" in batch.keys():  # playout caps (without them every π is a target)
+        out["policy_weight"] = batch["policy_weight"]
+    return out

@@ -13,7 +13,7 @@ import numpy as np
 
 from envs.board import BLACK, WHITE, Go
 from envs.board.go import score_string
-from modules import mcts
+from modules import gumbel, mcts
 
 COMMANDS = ("protocol_version", "name", "version", "known_command", "list_commands", "boardsize", "clear_board",
             "komi", "play", "genmove", "undo", "showboard", "final_score", "quit")
@@ -29,8 +29,11 @@ class GTPEngine:
     def __init__(self, evaluate=mcts.uniform_evaluator, num_simulations: int = 200, *, board_size: int = 9,
                  komi: float = 7.5, ko: str = "positional", leaves_per_round: int = 8, has_network: bool = False,
                  resign_threshold: float = -0.9, seed: int = 0, pass_after: int = 0,
-                 settle: bool = False):
+                 settle: bool = False, search: str = "puct"):
+        if search not in ("puct", "gumbel"):
+            raise ValueError(f"search must be puct or gumbel, got {search!r}")
         self.evaluate, self.num_simulations, self.leaves_per_round = evaluate, num_simulations, leaves_per_round
+        self.search = search  # gumbel: the move is Sequential Halving's best (no Gumbel noise), not the most visited
         self.pass_after = pass_after  # its own searches: no pass before this move (the opponent may pass any time)
         self.settle = settle  # its own searches: no own-eye fills, a pass only when forced or winning
         self.ko, self.komi, self.has_network, self.resign_threshold = ko, float(komi), has_network, resign_threshold
@@ -69,8 +72,14 @@ class GTPEngine:
         if not legal[:-1].any():
             self._move(colour, g.pass_action)
             return "pass"
-        tree = mcts.new_tree(g, self.num_simulations + self.leaves_per_round + 1, self.pass_after, self.settle)
-        mcts.search(tree, self.evaluate, self.num_simulations, leaves_per_round=self.leaves_per_round, rng=self.rng)
+        tree = mcts.new_tree(g, self.num_simulations + self.leaves_per_round + 2, self.pass_after, self.settle)
+        chosen = None
+        if self.search == "gumbel":
+            chosen = int(gumbel.gumbel_search(tree, self.evaluate, self.num_simulations, self.rng, gumbel_scale=0.0,
+                                              leaves_per_round=self.leaves_per_round).action[0])
+        else:
+            mcts.search(tree, self.evaluate, self.num_simulations, leaves_per_round=self.leaves_per_round,
+                        rng=self.rng)
         if self.has_network and g.move_count[0] > 20 and tree.root_value()[0] < self.resign_threshold:
             return "resign"
         searched = tree.legal[0, 0]  # legal moves, less what the search rules leave out (--settle: own eyes)
@@ -78,6 +87,8 @@ class GTPEngine:
         opponent_passed = g.move_count[0] > 0 and g.moves[0, g.move_count[0] - 1] == g.pass_action
         if opponent_passed and g.score()[0] * colour > 0:  # (the count only when it can matter)
             action = g.pass_action  # passing now ends the game, won on the area count
+        elif chosen is not None:
+            action = chosen
         else:
             if not self.has_network and searched[:-1].any():  # a uniform search cannot judge a pass: it
                 visits[-1] = -1  # passes only when it must

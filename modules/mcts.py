@@ -42,6 +42,7 @@ class Tree:
     terminal: np.ndarray  # (B, S) bool: the game is over at this node
     terminal_value: np.ndarray  # (B, S) float32: its outcome for the player to move there
     num_nodes: np.ndarray  # (B,) int32
+    node_value: np.ndarray | None = None  # (B, S) float32: v̂(s), the evaluation of node s when it was expanded
     pass_after: int = 0  # Go: the search considers passing from this move on only (unless nothing else is legal)
     settle: bool = False  # Go: search only Go.settling_moves (no own-eye fills, a pass only when forced or winning)
 
@@ -72,7 +73,7 @@ def new_tree(roots: BatchedBoard, capacity: int, pass_after: int = 0, settle: bo
     z = lambda dtype: np.zeros((B, S, A), dtype)  # noqa: E731
     return Tree(pool, z(np.int32), z(np.float32), z(np.float32), z(bool), np.full((B, S, A), -1, np.int32),
                 np.zeros((B, S), bool), roots.done.repeat(S).reshape(B, S).copy(), np.zeros((B, S), np.float32),
-                np.ones(B, np.int32), int(pass_after), bool(settle))
+                np.ones(B, np.int32), np.zeros((B, S), np.float32), int(pass_after), bool(settle))
 
 
 def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate, states: BatchedBoard | None = None) -> np.ndarray:
@@ -93,7 +94,9 @@ def _expand(tree: Tree, b: np.ndarray, s: np.ndarray, evaluate, states: BatchedB
     row = b * S + s
     tree.prior.reshape(-1, A)[row], tree.legal.reshape(-1, A)[row] = priors, legal
     tree.expanded.reshape(-1)[row] = True
-    return np.asarray(values, np.float32)
+    values = np.asarray(values, np.float32)
+    tree.node_value.reshape(-1)[row] = values
+    return values
 
 
 def add_dirichlet_noise(tree: Tree, rng: np.random.Generator, epsilon=DIRICHLET_EPSILON, alpha=DIRICHLET_ALPHA,
@@ -111,7 +114,7 @@ def puct(c_base: float = C_BASE, c_init: float = C_INIT, fpu: float = 0.0):
     """The book's selection rule: Q + U with U = c(s) P √N(s) / (1 + N(s,a)); ``fpu`` is Q before a first visit
     (0 as the book; a uniform prior then never tries the moves of a node whose tried moves look good)."""
 
-    def score(n, w, p):
+    def score(n, w, p, v=None):
         n = n.astype(np.float32)
         n_parent = n.sum(-1, keepdims=True)
         c = np.log((1 + n_parent + c_base) / c_base) + c_init
@@ -124,7 +127,7 @@ def puct(c_base: float = C_BASE, c_init: float = C_INIT, fpu: float = 0.0):
 def ucb1(c: float = np.sqrt(2.0)):
     """UCT's rule for plain MCTS (14.2): Q + c √(ln N(s) / N(s,a)); every move is tried once first."""
 
-    def score(n, w, p):
+    def score(n, w, p, v=None):
         n_parent = np.maximum(n.sum(-1, keepdims=True), 1)
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(n > 0, w / np.maximum(n, 1) + c * np.sqrt(np.log(n_parent) / np.maximum(n, 1)), np.inf)
@@ -132,10 +135,10 @@ def ucb1(c: float = np.sqrt(2.0)):
     return score
 
 
-def _descend(tree: Tree, games: np.ndarray, select):
-    """One descent per game from the root by the selection rule, with a virtual loss on its path. Returns the path
-    (nodes, actions, lengths) and where it ended: the child index (−1 new, PENDING collision, or an expanded
-    terminal node)."""
+def _descend(tree: Tree, games: np.ndarray, select, root_actions: np.ndarray | None = None):
+    """One descent per game from the root by the selection rule (at the root ``root_actions`` instead, if given),
+    with a virtual loss on its path. Returns the path (nodes, actions, lengths) and where it ended: the child index
+    (−1 new, PENDING collision, or an expanded terminal node)."""
     G = len(games)
     node = np.zeros(G, np.int64)
     nodes, actions = [], []
@@ -145,12 +148,15 @@ def _descend(tree: Tree, games: np.ndarray, select):
     S, A = tree.capacity, tree.visits.shape[2]
     visits, value_sum = tree.visits.reshape(-1, A), tree.value_sum.reshape(-1, A)  # rows: node b·S + s
     prior, legal, children = tree.prior.reshape(-1, A), tree.legal.reshape(-1, A), tree.children.reshape(-1, A)
-    terminal = tree.terminal.reshape(-1)
+    terminal, node_value = tree.terminal.reshape(-1), tree.node_value.reshape(-1)
     while active.any():
         b, s = games[active], node[active]
         row = b * S + s
-        score = select(visits[row], value_sum[row], prior[row])
-        a = np.where(legal[row], score, -np.inf).argmax(-1)
+        if root_actions is not None and not nodes:
+            a = np.asarray(root_actions, np.int64)
+        else:
+            score = select(visits[row], value_sum[row], prior[row], node_value[row])
+            a = np.where(legal[row], score, -np.inf).argmax(-1)
         step_nodes = np.full(G, -1, np.int64)
         step_actions = np.full(G, -1, np.int64)
         step_nodes[active], step_actions[active] = s, a
@@ -184,29 +190,48 @@ def _backup(tree: Tree, games, nodes, actions, length, value, ok) -> None:
         np.add.at(tree.visits.reshape(-1), edge, np.broadcast_to(dn, nodes.shape)[on_path])
 
 
-def search(tree: Tree, evaluate, num_simulations: int, *, leaves_per_round: int = 8, select=None,
-           dirichlet: tuple[float, float] | None = None, rng: np.random.Generator | None = None) -> Tree:
-    """Runs ``num_simulations`` simulations in each game whose root is not over (the tree keeps earlier ones:
-    tree reuse); ``select`` is the selection rule (default ``puct()``, the book's), ``dirichlet=(ε, α)`` adds
-    root noise first. Returns the tree (changed in place)."""
+def expand_roots(tree: Tree, games: np.ndarray, evaluate) -> None:
+    """Evaluates the roots of ``games`` not expanded yet (their prior, legal actions and v̂)."""
+    fresh = games[~tree.expanded[games, 0]]
+    if len(fresh):
+        _expand(tree, fresh, np.zeros(len(fresh), np.int64), evaluate)
+
+
+def search(tree: Tree, evaluate, num_simulations, *, leaves_per_round: int = 8, select=None,
+           dirichlet: tuple[float, float] | None = None, rng: np.random.Generator | None = None,
+           noise_games=None, root_rule=None) -> Tree:
+    """Runs ``num_simulations`` simulations (one count, or one per game) in each game whose root is not over (the
+    tree keeps earlier ones: tree reuse); ``select(N, W, P, v̂)`` is the selection rule (default ``puct()``, the
+    book's); ``dirichlet=(ε, α)`` adds root noise first, to the games of ``noise_games`` (a (B,) mask; default all).
+    ``root_rule``, if given, picks the root action of each descent instead of ``select`` (Gumbel's Sequential
+    Halving, modules/gumbel.py): ``root_rule(tree, games, simulation, pending)`` with each game's index of that
+    simulation and the (G, A) root visits of this round not backed up yet (their virtual loss is in N and W), and
+    ``root_rule.round_limit(games, done)``, the most descents the next round may take (a round must not run past a
+    point where the root rule waits for values). Returns the tree (changed in place)."""
     rng = np.random.default_rng() if rng is None else rng
     select = puct() if select is None else select
     S = tree.capacity
-    live = np.flatnonzero(~tree.terminal[:, 0])
-    fresh = live[~tree.expanded[live, 0]]
-    if len(fresh):
-        _expand(tree, fresh, np.zeros(len(fresh), np.int64), evaluate)
+    budget = np.broadcast_to(np.asarray(num_simulations, np.int64), (tree.num_games,))
+    live = np.flatnonzero(~tree.terminal[:, 0] & (budget > 0))
+    expand_roots(tree, live, evaluate)
     if dirichlet is not None and len(live):
-        add_dirichlet_noise(tree, rng, *dirichlet, games=live)
+        noisy = live if noise_games is None else live[np.asarray(noise_games, bool)[live]]
+        add_dirichlet_noise(tree, rng, *dirichlet, games=noisy)
     done = np.zeros(tree.num_games, np.int64)
     while len(live):
-        k = int(min(leaves_per_round, (num_simulations - done[live]).min()))
+        k = int(min(leaves_per_round, (budget[live] - done[live]).min()))
+        if root_rule is not None:
+            k = max(1, min(k, root_rule.round_limit(live, done[live])))
+            pending = np.zeros((len(live), tree.visits.shape[2]), np.int64)
         if np.any(tree.num_nodes[live] + k > S):
             raise RuntimeError(f"MCTS tree full ({S} nodes): give new_tree a capacity of at least the number of "
                                "simulations + 1 (+ the nodes kept by tree reuse)")
         paths = []
-        for _ in range(k):  # claim each new leaf at once, so a later descent reaching it is a collision
-            nodes, actions, length, end = path = _descend(tree, live, select)
+        for j in range(k):  # claim each new leaf at once, so a later descent reaching it is a collision
+            root_actions = None if root_rule is None else root_rule(tree, live, done[live] + j, pending)
+            nodes, actions, length, end = path = _descend(tree, live, select, root_actions)
+            if root_rule is not None:
+                pending[np.arange(len(live)), actions[:, 0]] += 1
             rows = np.arange(len(live))
             new = end == -1
             tree.children[live[new], nodes[rows, length - 1][new], actions[rows, length - 1][new]] = PENDING
@@ -246,7 +271,7 @@ def search(tree: Tree, evaluate, num_simulations: int, *, leaves_per_round: int 
         for (nodes, actions, length, end), (value, ok) in zip(paths, values_all):
             _backup(tree, live, nodes, actions, length, value, ok)
             done[live] += ok
-        live = live[done[live] < num_simulations]
+        live = live[done[live] < budget[live]]
     return tree
 
 
@@ -303,7 +328,7 @@ def advance(tree: Tree, actions, next_states: BatchedBoard) -> Tree:
         kids = tree.children[b, order]
         tree.children[b, :n] = np.where(kids >= 0, remap[np.maximum(kids, 0)], -1)
         tree.children[b, n:] = -1
-        for name in ("expanded", "terminal", "terminal_value"):
+        for name in ("expanded", "terminal", "terminal_value", "node_value"):
             arr = getattr(tree, name)
             arr[b, :n] = arr[b, order]
             arr[b, n:] = 0
@@ -315,7 +340,7 @@ def advance(tree: Tree, actions, next_states: BatchedBoard) -> Tree:
 def reset_game(tree: Tree, b: int, state: BatchedBoard) -> None:
     """Empties game ``b``'s tree and makes ``state`` (a batch of one) its root: the next move is searched afresh."""
     S = tree.capacity
-    for name in ("visits", "value_sum", "prior", "legal", "expanded", "terminal_value"):
+    for name in ("visits", "value_sum", "prior", "legal", "expanded", "terminal_value", "node_value"):
         getattr(tree, name)[b] = 0
     tree.children[b] = -1
     tree.terminal[b] = False

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from envs.board.base import BLACK, WHITE, BatchedBoard
-from modules import mcts
+from modules import gumbel, mcts
 
 
 def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
@@ -19,12 +19,21 @@ def random_player(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
 
 def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, temperature: float = 0.0,
                 dirichlet=None, select=None, opening_moves: int = 0, pass_after: int = 0,
-                settle: bool = False):
-    """Searches every game of the batch at once (one tree each) and plays π ∝ N^(1/τ) (τ 0: most visited), with
-    τ 1 for the game's first ``opening_moves`` moves (evaluation games that do not all repeat one line)."""
+                settle: bool = False, search: str = "puct", max_considered: int = gumbel.MAX_CONSIDERED):
+    """Searches every game of the batch at once (one tree each). search="puct": plays π ∝ N^(1/τ) (τ 0: most
+    visited), with τ 1 for the game's first ``opening_moves`` moves (evaluation games that do not all repeat one
+    line). search="gumbel": plays Sequential Halving's choice, with Gumbel noise in the first ``opening_moves``
+    moves only (afterwards the search's best)."""
+    if search not in ("puct", "gumbel"):
+        raise ValueError(f"search must be puct or gumbel, got {search!r}")
 
     def act(game: BatchedBoard, rng: np.random.Generator) -> np.ndarray:
-        tree = mcts.new_tree(game, num_simulations + leaves_per_round + 1, pass_after, settle)
+        tree = mcts.new_tree(game, num_simulations + leaves_per_round + 2, pass_after, settle)
+        if search == "gumbel":
+            noisy = mcts.temperature_schedule(game.move_count, opening_moves, 0.0) > 0
+            return gumbel.gumbel_search(tree, evaluate, num_simulations, rng, max_considered=max_considered,
+                                        gumbel_scale=np.where(noisy, 1.0, 0.0),
+                                        leaves_per_round=leaves_per_round).action
         mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet,
                     select=select, rng=rng)
         tau = mcts.temperature_schedule(game.move_count, opening_moves, temperature)

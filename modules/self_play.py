@@ -2,12 +2,19 @@
 game evaluated in one call; each position becomes a training example (s, π, z).
 
     out = play_games(Gomoku(32, 9, 5), network_evaluator(net), num_simulations=200, rng=rng)
-    out.positions          # TensorDict [P]: stones, black_to_play, π (visit distribution), z (outcome, mover's view)
+    out.positions          # TensorDict [P]: stones, black_to_play, π, z (outcome, mover's view), policy_weight
 
-Per move, in every game still going on: search (tree reuse: the subtree below the move played is kept; Dirichlet
-noise ε, α on the root prior), record (s, π = N(root, ·) / Σ N), draw the move from π^(1/τ) with τ 1 for the first
-``opening_moves`` moves and then τ → 0, and resign (Go) when the root value is below the threshold after
-``resign_after`` moves, except in the ``playout_fraction`` of games played out to calibrate the threshold.
+Per move, in every game still going on, with search="puct" (the book's): search (tree reuse: the subtree below the
+move played is kept; Dirichlet noise ε, α on the root prior), record (s, π = N(root, ·) / Σ N), draw the move from
+π^(1/τ) with τ 1 for the first ``opening_moves`` moves and then τ → 0. With search="gumbel" (modules/gumbel.py): a
+fresh tree per move, π = the improved policy π', and the move Sequential Halving chose among Gumbel-sampled actions
+(the Gumbel noise is the exploration: no Dirichlet noise, no τ). Then resign (Go) when the root value is below the
+threshold after ``resign_after`` moves, except in the ``playout_fraction`` of games played out to calibrate it.
+
+Playout cap randomisation (KataGo): each move of each game is a full search (``num_simulations``, root noise) with
+probability ``full_search_prob``, else a fast one (``fast_simulations``, no noise) that only moves the game on. Every
+position is stored, its z trains the value; policy_weight is 1 for full-search positions and 0 for the others,
+whose π the loss leaves out (modules/az_loss.py).
 """
 
 from __future__ import annotations
@@ -17,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from envs.board.base import BatchedBoard
-from modules import mcts
+from modules import gumbel, mcts
 from modules.az_data import positions
 
 
@@ -57,8 +64,12 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                leaves_per_round: int = 8, dirichlet: tuple[float, float] | None = (mcts.DIRICHLET_EPSILON,
                                                                                      mcts.DIRICHLET_ALPHA),
                opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
-               names=("black", "white"), pass_after: int = 0, settle: bool = False) -> SelfPlayGames:
+               names=("black", "white"), pass_after: int = 0, settle: bool = False, search: str = "puct",
+               max_considered: int = gumbel.MAX_CONSIDERED, full_search_prob: float = 1.0,
+               fast_simulations: int = 0) -> SelfPlayGames:
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
+    if search not in ("puct", "gumbel"):
+        raise ValueError(f"search must be puct or gumbel, got {search!r}")
     B, N = game.num_games, game.size
     capacity = 2 * num_simulations + 2 * leaves_per_round + 2  # kept subtree + this move's simulations
     tree = mcts.new_tree(game, capacity, pass_after, settle)
@@ -66,20 +77,31 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     may_resign = ~(rng.random(B) < resignation.playout_fraction) if resign else np.zeros(B, bool)
     lowest = np.full((B, 2), np.inf)  # lowest root value after after_moves, per game and colour (0 black, 1 white)
     resigned = np.zeros(B, bool)
-    record = {"stones": [], "pi": [], "game": [], "to_play": []}
+    record = {"stones": [], "pi": [], "game": [], "to_play": [], "full": []}
     while not game.done.all():
         live = ~game.done
-        for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
-            mcts.reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
-        mcts.search(tree, evaluate, num_simulations, leaves_per_round=leaves_per_round, dirichlet=dirichlet, rng=rng)
+        full = rng.random(B) < full_search_prob if full_search_prob < 1 else np.ones(B, bool)
+        sims = np.where(full, num_simulations, fast_simulations)
         g = np.flatnonzero(live)
-        visits = tree.root_visits()[g].astype(np.float32)
+        if search == "gumbel":  # a fresh tree: Sequential Halving starts from an unvisited root
+            tree = mcts.new_tree(game, num_simulations + leaves_per_round + 2, pass_after, settle)
+            out = gumbel.gumbel_search(tree, evaluate, sims, rng, max_considered=max_considered,
+                                       leaves_per_round=leaves_per_round)
+            pi, actions = out.policy[g], out.action
+        else:
+            for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
+                mcts.reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
+            mcts.search(tree, evaluate, sims, leaves_per_round=leaves_per_round, dirichlet=dirichlet, rng=rng,
+                        noise_games=full)
+            visits = tree.root_visits()[g].astype(np.float32)
+            pi = visits / np.maximum(visits.sum(-1, keepdims=True), 1)
+            actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
         c = game.to_play[g]
         record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))
-        record["pi"].append(visits / np.maximum(visits.sum(-1, keepdims=True), 1))
+        record["pi"].append(pi)
         record["game"].append(g)
         record["to_play"].append(c)
-        actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
+        record["full"].append(full[g])
         if resign:
             value = tree.root_value()
             late = live & (game.move_count >= resignation.after_moves)
@@ -91,15 +113,17 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                 game.resign(np.flatnonzero(quit_now))
                 resigned |= quit_now
         game.step(actions, where=~game.done)
-        tree = mcts.advance(tree, actions, game)
+        if search == "puct":
+            tree = mcts.advance(tree, actions, game)
         tree.terminal[game.done, 0] = True  # a resigned game's root: no more search (its tree would grow unchecked)
     winners = game.winner.astype(np.int64)
     games = np.concatenate(record["game"])
     order = np.argsort(games, kind="stable")  # game by game, each in move order
     to_play = np.concatenate(record["to_play"])[order]
     z = (winners[games[order]] * to_play).astype(np.float32)
-    stones, pi = (np.concatenate(record[k])[order] for k in ("stones", "pi"))
-    out = SelfPlayGames(positions(stones, to_play == 1, pi, z), winners, game.move_count.copy(), resigned,
+    stones, pi, full = (np.concatenate(record[k])[order] for k in ("stones", "pi", "full"))
+    weight = full if full_search_prob < 1 else None  # without playout caps every π is a target
+    out = SelfPlayGames(positions(stones, to_play == 1, pi, z, weight), winners, game.move_count.copy(), resigned,
                         [game.sgf(b, *names) for b in range(min(sgf_games, B))])  # a resigned game's RE is B+R/W+R
     if resign:
         played = np.flatnonzero(~may_resign & (winners != 0))

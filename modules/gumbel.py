@@ -1,0 +1,177 @@
+"""Gumbel AlphaZero's search (Danihelka et al., "Policy improvement by planning with Gumbel", ICLR 2022) on the
+batched tree of modules/mcts.py: the same descents, expansions and backups, other rules at the root and inside.
+
+    out = gumbel_search(tree, evaluate, 16, rng)   # a fresh tree per move (no tree reuse)
+    out.action     # (B,) the move to play: what Sequential Halving left at the root
+    out.policy     # (B, A) π' = softmax(logits + σ(completed Q)), the policy target
+
+Root: g(a) ~ Gumbel(0, scale) for every legal action; the m = min(max_considered, legal) actions with the largest
+g(a) + logits(a) are considered (a sample without replacement from the prior). Sequential Halving spends the
+simulations in phases: each phase gives every action still in an equal share of visits, then the better half by
+g + logits + σ(q̂) stays; a descent visits the remaining action that is behind the phase's count (the best
+scored first). The move played is the best scored of the most visited considered actions, so with scale 1 it is a
+sample that the search improved, with scale 0 the search's best.
+
+    σ(q̂) = (c_visit + max_b N(b)) · c_scale · q̂,   q̂: completed Q, min-max normalised over the node's actions
+    completed Q(a) = Q(a) = W / N where N(a) > 0, else v_mix, the node's value mixed with the visited Q:
+    v_mix = (v̂ + Σ_b N(b) · Σ_{a visited} P(a) Q(a) / Σ_{a visited} P(a)) / (1 + Σ_b N(b))
+
+Inside the tree (deterministic): a* = argmax_a π'(a) − N(a) / (1 + Σ_b N(b)), which makes the visits follow π'.
+Every Q is for the player to move at the node, as W in modules/mcts.py.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from modules import mcts
+
+MAX_CONSIDERED, GUMBEL_SCALE, C_VISIT, C_SCALE = 16, 1.0, 50.0, 0.1  # the paper's and mctx's defaults
+
+
+@dataclass
+class GumbelOut:
+    action: np.ndarray  # (B,) the move the search chose (−1 where the root is over)
+    policy: np.ndarray  # (B, A) the improved policy π' over the root's legal actions
+
+
+def logits_of(prior: np.ndarray) -> np.ndarray:
+    """log P, finite (a legal action the network gave 0 gets a very negative logit, not −∞)."""
+    return np.log(np.maximum(prior, 1e-30))
+
+
+def completed_q(n: np.ndarray, w: np.ndarray, p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(rows, A) Q(a) where visited, else v_mix (the module docstring); ``v`` (rows,) is v̂ of each node."""
+    n = n.astype(np.float32)
+    visited = n > 0
+    q = np.where(visited, w / np.maximum(n, 1), 0.0)
+    total = n.sum(-1)
+    p_seen = np.where(visited, p, 0.0).sum(-1)
+    mean_q = np.where(p_seen > 0, np.where(visited, p * q, 0.0).sum(-1) / np.maximum(p_seen, 1e-12), 0.0)
+    v_mix = (v + total * mean_q) / (1 + total)
+    return np.where(visited, q, v_mix[:, None]).astype(np.float32)
+
+
+def sigma(q: np.ndarray, n: np.ndarray, legal: np.ndarray | None = None, c_visit=C_VISIT, c_scale=C_SCALE):
+    """σ(q̂) of completed Q-values ``q`` (rows, A), q̂ min-max normalised over the legal actions of each row."""
+    mask = np.ones_like(q, bool) if legal is None else legal
+    lo = np.where(mask, q, np.inf).min(-1, keepdims=True)
+    hi = np.where(mask, q, -np.inf).max(-1, keepdims=True)
+    q_hat = np.where(mask, (q - lo) / np.maximum(hi - lo, 1e-8), 0.0)
+    return (c_visit + n.max(-1, keepdims=True)) * c_scale * q_hat
+
+
+def improved_policy(n, w, p, v, legal, c_visit=C_VISIT, c_scale=C_SCALE) -> np.ndarray:
+    """π' = softmax(logits + σ(completed Q)) over the legal actions of each row (rows, A)."""
+    z = logits_of(p) + sigma(completed_q(n, w, p, v), n, legal, c_visit, c_scale)
+    z = np.where(legal, z, -np.inf)
+    z = z - z.max(-1, keepdims=True)
+    e = np.where(legal, np.exp(z), 0.0)
+    return (e / np.maximum(e.sum(-1, keepdims=True), 1e-30)).astype(np.float32)
+
+
+def interior(c_visit=C_VISIT, c_scale=C_SCALE):
+    """The deterministic rule below the root: argmax π'(a) − N(a) / (1 + Σ N), as a selection rule for
+    mcts.search (illegal actions are masked there)."""
+
+    def score(n, w, p, v):
+        legal = p > 0
+        pi = improved_policy(n, w, p, v, legal, c_visit, c_scale)
+        return pi - n / (1.0 + n.sum(-1, keepdims=True))
+
+    return score
+
+
+@lru_cache(maxsize=None)
+def halving_schedule(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sequential Halving of ``n`` simulations over ``m`` considered actions: (n,) the visit count that simulation
+    i gives the root action it visits, and the simulations where a phase starts. Phase k keeps max(2, m // 2^k)
+    actions and gives each max(1, n // (⌈log2 m⌉ · kept)) more visits, in rounds that visit every kept action once;
+    once all phases are spent, rounds over the last two go on until the n simulations are used."""
+    if m <= 1:
+        return np.arange(n), np.arange(n)  # one action: nothing to halve, every simulation is its own phase
+    phases = int(np.ceil(np.log2(m)))
+    counts, kept, out, starts = np.zeros(m, np.int64), m, [], []
+    while len(out) < n:
+        starts.append(len(out))
+        for _ in range(max(1, n // (phases * kept))):
+            out.extend(counts[:kept].tolist())
+            counts[:kept] += 1
+        kept = max(2, kept // 2)
+    return np.asarray(out[:n], np.int64), np.asarray(starts, np.int64)
+
+
+class _Root:
+    """The root's Gumbel draws, considered actions and halving schedule of every game; picks each descent's root
+    action (``mcts.search``'s ``root_rule``) and, at the end, the move and π'."""
+
+    def __init__(self, tree: mcts.Tree, games: np.ndarray, budget: np.ndarray, rng, max_considered: int,
+                 scale: float, c_visit: float, c_scale: float):
+        self.c_visit, self.c_scale = c_visit, c_scale
+        A = tree.prior.shape[2]
+        legal = tree.legal[:, 0]
+        self.g = np.zeros((tree.num_games, A), np.float32)
+        scale = np.broadcast_to(np.asarray(scale, np.float32), (tree.num_games,))[games]
+        if (scale > 0).any():
+            self.g[games] = scale[:, None] * rng.gumbel(size=(len(games), A))
+        key = np.where(legal, self.g + logits_of(tree.prior[:, 0]), -np.inf)
+        m = np.minimum(legal.sum(-1), max_considered)
+        rank = np.argsort(np.argsort(-key, axis=-1, kind="stable"), axis=-1)  # 0 = the largest g + logits
+        self.considered = legal & (rank < m[:, None])
+        self.schedule = {b: halving_schedule(int(m[b]), int(budget[b])) for b in games}
+
+    def round_limit(self, games: np.ndarray, done: np.ndarray) -> int:
+        """Descents until the first of ``games`` reaches a new phase: its halving needs the values of the last."""
+        ahead = [starts[starts > i] for i, (_, starts) in zip(done, (self.schedule[b] for b in games))]
+        return int(min((a[0] - i for a, i in zip(ahead, done) if len(a)), default=1 << 30))
+
+    def scores(self, tree: mcts.Tree, games: np.ndarray, pending=0) -> np.ndarray:
+        """g + logits + σ(q̂) of the root actions of ``games``, −∞ for actions not considered; ``pending`` visits
+        (their virtual loss) are taken out of N and W first, so that only backed-up values rank."""
+        n = tree.visits[games, 0] - pending
+        w, p, v = tree.value_sum[games, 0] + pending, tree.prior[games, 0], tree.node_value[games, 0]
+        q = completed_q(n, w, p, v)
+        s = self.g[games] + logits_of(p) + sigma(q, n, tree.legal[games, 0], self.c_visit, self.c_scale)
+        return np.where(self.considered[games], s, -np.inf)
+
+    def __call__(self, tree: mcts.Tree, games: np.ndarray, simulation: np.ndarray, pending) -> np.ndarray:
+        n = tree.visits[games, 0]  # with this round's pending visits: they count for the schedule
+        target = np.array([self.schedule[b][0][min(i, len(self.schedule[b][0]) - 1)]
+                           for b, i in zip(games, simulation)])
+        s = self.scores(tree, games, pending)
+        behind = self.considered[games] & (n == target[:, None])
+        fallback = self.considered[games] & (n == np.where(self.considered[games], n, np.iinfo(n.dtype).max)
+                                                  .min(-1, keepdims=True))
+        return np.where(np.where(behind.any(-1, keepdims=True), behind, fallback), s, -np.inf).argmax(-1)
+
+    def result(self, tree: mcts.Tree, games: np.ndarray) -> GumbelOut:
+        B, A = tree.num_games, tree.prior.shape[2]
+        action, policy = np.full(B, -1, np.int64), np.zeros((B, A), np.float32)
+        if len(games):
+            n = tree.visits[games, 0]
+            most = self.considered[games] & (n == np.where(self.considered[games], n, -1).max(-1, keepdims=True))
+            action[games] = np.where(most, self.scores(tree, games), -np.inf).argmax(-1)
+            policy[games] = improved_policy(n, tree.value_sum[games, 0], tree.prior[games, 0],
+                                            tree.node_value[games, 0], tree.legal[games, 0], self.c_visit,
+                                            self.c_scale)
+        return GumbelOut(action, policy)
+
+
+def gumbel_search(tree: mcts.Tree, evaluate, num_simulations, rng: np.random.Generator, *,
+                  max_considered: int = MAX_CONSIDERED, gumbel_scale: float = GUMBEL_SCALE, leaves_per_round: int = 8,
+                  c_visit: float = C_VISIT, c_scale: float = C_SCALE) -> GumbelOut:
+    """Gumbel search of every game of ``tree`` whose root is not over, ``num_simulations`` each (one count, or one
+    per game; ``gumbel_scale`` too: 0 plays the search's best); the tree must be fresh (its roots unvisited:
+    Sequential Halving counts the root's visits)."""
+    budget = np.broadcast_to(np.asarray(num_simulations, np.int64), (tree.num_games,))
+    live = np.flatnonzero(~tree.terminal[:, 0] & (budget > 0))
+    if tree.visits[live, 0].any():
+        raise ValueError("gumbel_search needs fresh roots (mcts.reset_game); it does not reuse a tree")
+    mcts.expand_roots(tree, live, evaluate)  # the root's prior first: the Gumbel draws rank it
+    root = _Root(tree, live, budget, rng, max_considered, gumbel_scale, c_visit, c_scale)
+    mcts.search(tree, evaluate, budget, leaves_per_round=leaves_per_round, select=interior(c_visit, c_scale),
+                rng=rng, root_rule=root)
+    return root.result(tree, live)
