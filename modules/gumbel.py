@@ -86,27 +86,30 @@ def interior(c_visit=C_VISIT, c_scale=C_SCALE):
 
 
 @lru_cache(maxsize=None)
-def halving_schedule(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Sequential Halving of ``n`` simulations over ``m`` considered actions: (n,) the visit count that simulation
-    i gives the root action it visits, and the simulations where a phase starts. Phase k keeps max(2, m // 2^k)
-    actions and gives each max(1, n // (⌈log2 m⌉ · kept)) more visits, in rounds that visit every kept action once;
-    once all phases are spent, rounds over the last two go on until the n simulations are used."""
+def halving_phases(m: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sequential Halving of ``n`` simulations over ``m`` considered actions: the simulation where each phase starts,
+    and how many actions it keeps. Phase k keeps max(2, m // 2^k) actions and gives each max(1, n // (⌈log2 m⌉ ·
+    kept)) more visits; once the phases are spent, phases of the last two go on until the n simulations are used."""
     if m <= 1:
-        return np.arange(n), np.arange(n)  # one action: nothing to halve, every simulation is its own phase
-    phases = int(np.ceil(np.log2(m)))
-    counts, kept, out, starts = np.zeros(m, np.int64), m, [], []
-    while len(out) < n:
-        starts.append(len(out))
-        for _ in range(max(1, n // (phases * kept))):
-            out.extend(counts[:kept].tolist())
-            counts[:kept] += 1
-        kept = max(2, kept // 2)
-    return np.asarray(out[:n], np.int64), np.asarray(starts, np.int64)
+        return np.zeros(1, np.int64), np.ones(1, np.int64)  # one action: nothing to halve
+    rounds = int(np.ceil(np.log2(m)))
+    starts, kept, used, k = [], [], 0, m
+    while used < n:
+        starts.append(used)
+        kept.append(k)
+        used += k * max(1, n // (rounds * k))
+        k = max(2, k // 2)
+    return np.asarray(starts, np.int64), np.asarray(kept, np.int64)
 
 
 class _Root:
-    """The root's Gumbel draws, considered actions and halving schedule of every game; picks each descent's root
-    action (``mcts.search``'s ``root_rule``) and, at the end, the move and π'."""
+    """The root's Gumbel draws, considered actions and Sequential Halving in every game: picks each descent's root
+    action (``mcts.search``'s ``root_rule``) and, at the end, the move and π'.
+
+    Within a phase a descent visits the kept action with the fewest visits (this round's pending ones included),
+    the best scored first, so the kept actions share the phase's visits evenly even when a descent collides with
+    another and is taken again; when a phase starts, the better half (by g + logits + σ(q̂)) of the kept actions
+    stays."""
 
     def __init__(self, tree: mcts.Tree, games: np.ndarray, budget: np.ndarray, rng, max_considered: int,
                  scale: float, c_visit: float, c_scale: float):
@@ -120,41 +123,52 @@ class _Root:
         key = np.where(legal, self.g + logits_of(tree.prior[:, 0]), -np.inf)
         m = np.minimum(legal.sum(-1), max_considered)
         rank = np.argsort(np.argsort(-key, axis=-1, kind="stable"), axis=-1)  # 0 = the largest g + logits
-        self.considered = legal & (rank < m[:, None])
-        self.schedule = {b: halving_schedule(int(m[b]), int(budget[b])) for b in games}
+        self.kept = legal & (rank < m[:, None])  # phase 0 keeps every considered action
+        self.phases = {b: halving_phases(int(m[b]), int(budget[b])) for b in games}
+        self.phase = dict.fromkeys(games.tolist(), 0)
 
     def round_limit(self, games: np.ndarray, done: np.ndarray) -> int:
         """Descents until the first of ``games`` reaches a new phase: its halving needs the values of the last."""
-        ahead = [starts[starts > i] for i, (_, starts) in zip(done, (self.schedule[b] for b in games))]
+        ahead = [starts[starts > i] for i, (starts, _) in zip(done, (self.phases[b] for b in games))]
         return int(min((a[0] - i for a, i in zip(ahead, done) if len(a)), default=1 << 30))
 
     def scores(self, tree: mcts.Tree, games: np.ndarray, pending=0) -> np.ndarray:
-        """g + logits + σ(q̂) of the root actions of ``games``, −∞ for actions not considered; ``pending`` visits
-        (their virtual loss) are taken out of N and W first, so that only backed-up values rank."""
+        """g + logits + σ(q̂) of the root actions of ``games``; ``pending`` visits (their virtual loss) are taken out
+        of N and W first, so that only backed-up values rank."""
         n = tree.visits[games, 0] - pending
         w, p, v = tree.value_sum[games, 0] + pending, tree.prior[games, 0], tree.node_value[games, 0]
         q = completed_q(n, w, p, v)
-        s = self.g[games] + logits_of(p) + sigma(q, n, tree.legal[games, 0], self.c_visit, self.c_scale)
-        return np.where(self.considered[games], s, -np.inf)
+        return self.g[games] + logits_of(p) + sigma(q, n, tree.legal[games, 0], self.c_visit, self.c_scale)
+
+    def _halve(self, tree: mcts.Tree, games: np.ndarray, simulation: np.ndarray, pending) -> None:
+        """Starts the phase each game's simulation has reached: its kept actions shrink to the best scored."""
+        for j, (b, i) in enumerate(zip(games, simulation)):
+            starts, kept = self.phases[b]
+            phase = int(np.searchsorted(starts, i, side="right")) - 1
+            if phase > self.phase[b]:
+                self.phase[b] = phase
+                s = np.where(self.kept[b], self.scores(tree, games[j:j + 1], pending[j:j + 1])[0], -np.inf)
+                best = np.argsort(-s, kind="stable")[:kept[phase]]
+                self.kept[b] = False
+                self.kept[b, best] = True
 
     def __call__(self, tree: mcts.Tree, games: np.ndarray, simulation: np.ndarray, pending) -> np.ndarray:
-        n = tree.visits[games, 0]  # with this round's pending visits: they count for the schedule
-        target = np.array([self.schedule[b][0][min(i, len(self.schedule[b][0]) - 1)]
-                           for b, i in zip(games, simulation)])
-        s = self.scores(tree, games, pending)
-        behind = self.considered[games] & (n == target[:, None])
-        fallback = self.considered[games] & (n == np.where(self.considered[games], n, np.iinfo(n.dtype).max)
-                                                  .min(-1, keepdims=True))
-        return np.where(np.where(behind.any(-1, keepdims=True), behind, fallback), s, -np.inf).argmax(-1)
+        self._halve(tree, games, simulation, pending)
+        kept = self.kept[games]
+        n = np.where(kept, tree.visits[games, 0], np.iinfo(np.int32).max)  # pending visits count here
+        fewest = kept & (n == n.min(-1, keepdims=True))
+        return np.where(fewest, self.scores(tree, games, pending), -np.inf).argmax(-1)
 
     def result(self, tree: mcts.Tree, games: np.ndarray) -> GumbelOut:
+        """The move: the best scored of the most visited actions still kept; π' from the root's statistics."""
         B, A = tree.num_games, tree.prior.shape[2]
         action, policy = np.full(B, -1, np.int64), np.zeros((B, A), np.float32)
         if len(games):
-            n = tree.visits[games, 0]
-            most = self.considered[games] & (n == np.where(self.considered[games], n, -1).max(-1, keepdims=True))
+            kept = self.kept[games]
+            n = np.where(kept, tree.visits[games, 0], -1)
+            most = kept & (n == n.max(-1, keepdims=True))
             action[games] = np.where(most, self.scores(tree, games), -np.inf).argmax(-1)
-            policy[games] = improved_policy(n, tree.value_sum[games, 0], tree.prior[games, 0],
+            policy[games] = improved_policy(tree.visits[games, 0], tree.value_sum[games, 0], tree.prior[games, 0],
                                             tree.node_value[games, 0], tree.legal[games, 0], self.c_visit,
                                             self.c_scale)
         return GumbelOut(action, policy)

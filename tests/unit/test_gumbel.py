@@ -25,17 +25,28 @@ def misleading_bandit(values, prior):
 
 
 @pytest.mark.parametrize("m,n", [(9, 16), (16, 8), (16, 64), (4, 32), (2, 5), (1, 6), (16, 200)])
-def test_the_halving_schedule_spends_every_simulation_and_halves(m, n):
-    targets, starts = gumbel.halving_schedule(m, n)
-    assert len(targets) == n and starts[0] == 0 and (np.diff(starts) > 0).all()
-    visits = np.zeros(m, int)  # replay it: each simulation visits an action whose count equals its target
-    for t in targets:
-        candidates = np.flatnonzero(visits == t)
-        assert len(candidates), (m, n, t)
-        visits[candidates[0]] += 1
-    assert visits.sum() == n
-    if m > 2 and n >= 2 * m:  # every considered action was tried, and the survivors got ever more
-        assert (visits >= 1).all() and visits.max() >= 2 * visits.min()
+def test_the_halving_phases_spend_every_simulation_and_halve(m, n):
+    starts, kept = gumbel.halving_phases(m, n)
+    assert starts[0] == 0 and (np.diff(starts) > 0).all() and starts[-1] < max(n, 1)
+    assert kept[0] == m and (np.diff(kept) <= 0).all() and (kept[1:] >= 2).all()
+    if m > 2 and len(kept) > 1:  # (16 actions, 8 simulations: one phase, half of them visited once)
+        assert kept[1] == max(2, m // 2)
+    per_phase = np.diff(np.append(starts, max(n, starts[-1] + kept[-1])))
+    assert (per_phase[:-1] % kept[:-1] == 0).all()  # every kept action gets the same visits in a whole phase
+
+
+def test_collisions_do_not_upset_the_halving():
+    """A deterministic interior sends repeated descents of one round into the same subtree, where they collide
+    and are taken again: the root's visits still follow the halving (the survivors of each phase get most)."""
+    g = Gomoku(4, 3, 3)
+    for a in (0, 7, 8):
+        g.step([a] * 4)
+    tree = mcts.new_tree(g, 80)
+    out = gumbel.gumbel_search(tree, mcts.uniform_evaluator, 64, np.random.default_rng(0), gumbel_scale=0.0)
+    visits = np.sort(tree.root_visits(), -1)[:, ::-1]
+    assert (tree.root_visits().sum(-1) == 64).all()
+    assert (visits[:, 0] - visits[:, 1] <= 2).all() and (visits[:, 1] > 2 * visits[:, 2]).all()
+    assert (tree.root_visits()[np.arange(4), out.action] >= visits[:, 1]).all()  # the move is a survivor
 
 
 def test_a_bandit_best_action_is_found_with_a_handful_of_simulations_even_under_a_misleading_prior():
