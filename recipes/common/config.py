@@ -15,7 +15,7 @@ C = TypeVar("C")
 
 # Options that may differ between a run and its resumption (they do not change what is computed).
 RUN_CONTROL = ("run_dir", "logger", "quiet", "resume", "total_frames", "save_video", "stop_return", "checkpoint_every",
-               "ray_address", "device", "fast_path")
+               "ray_address", "device", "fast_path", "time_limit_min")
 
 
 @dataclass

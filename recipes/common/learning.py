@@ -73,6 +73,9 @@ class LearningConfig(RunConfig):
     """record the first episode of each evaluation to <run-dir>/videos/*.mp4 (and to wandb)"""
     stop_return: float | None = None
     """stop early once an evaluation's mean return reaches this (e.g. 475 on CartPole-v1); none: use the budget"""
+    time_limit_min: float | None = None
+    """stop once the run's wall time (resumed sittings summed) reaches this many minutes, after a final evaluation
+    and checkpoint; none: the frame budget alone"""
     device: Device = "auto"
     """where networks, losses and updates run (envs always step on the CPU); auto: cuda when there is one"""
 
@@ -80,6 +83,8 @@ class LearningConfig(RunConfig):
         super().validate()
         for name in ("total_frames", "num_envs", "eval_every", "eval_episodes", "checkpoint_every"):
             check_int(self, name)
+        if self.time_limit_min is not None and not self.time_limit_min > 0:
+            raise ConfigError("time_limit_min", self.time_limit_min, "must be > 0 minutes (leave it out for none)")
         check_device(self)
 
 
@@ -289,7 +294,7 @@ class Trainer:
         self._source = source  # closed by finish(), after the final checkpoint (which holds its state)
         if self.cfg.resume:
             self._restore()
-        if self.frames >= self.cfg.total_frames or self.solved:
+        if self.frames >= self.cfg.total_frames or self.solved or self.out_of_time:
             return
         frames_of = getattr(source, "frames", None) or (lambda batch: batch.numel())
         returns_of = getattr(source, "episode_returns", None)
@@ -306,16 +311,23 @@ class Trainer:
                 bar.update(n)
                 if returns_of is not None:
                     self._record_train_returns(returns_of(data))
-                if self.frames >= self._next_eval or self.frames >= self.cfg.total_frames:
+                out_of_time = self.out_of_time  # read once: the final evaluation and the stop agree
+                if self.frames >= self._next_eval or self.frames >= self.cfg.total_frames or out_of_time:
                     with self._phase("evaluate"):
                         self._evaluate()
                     bar.set_postfix({f"eval_{self.metric}": f"{self.eval_history[-1][1]:.1f}"})
                     self._next_eval = _next_multiple(self.cfg.eval_every, self.frames)
-                if self.frames >= self.cfg.total_frames or self.solved:
+                if self.frames >= self.cfg.total_frames or self.solved or out_of_time:
                     break
                 if self.frames >= self._next_ckpt:
                     self.save()
                     self._next_ckpt = _next_multiple(self.cfg.checkpoint_every, self.frames)
+
+    @property
+    def out_of_time(self) -> bool:
+        """--time-limit-min reached (the wall time of every sitting of the run)."""
+        limit = getattr(self.cfg, "time_limit_min", None)
+        return limit is not None and self.wall_time_s >= 60.0 * limit
 
     @property
     def solved(self) -> bool:
@@ -393,6 +405,9 @@ class Trainer:
             final_train_return=sum(last) / len(last) if last else None,
             eval_history=self.eval_history, eval_wall_s=self.eval_wall_s,
             wall_time_s=round(self.wall_time_s, 3),  # includes time before a resume
+            stopped_by="time limit" if self.out_of_time and self.frames < self.cfg.total_frames else
+            "solved" if self.solved else "frame budget",
+            timers={k: round(v, 2) for k, v in self.timers.items()},
             **({"paths": self.paths} if self.paths else {}), **self._extra_summary(), **results)
         if evals:
             self.run.print(f"final eval {m} {evals[-1]:.1f}, best {max(evals):.1f}, "

@@ -88,6 +88,30 @@ def test_a_crash_then_resume_continues_the_source_exactly(tmp_path):
     assert state["source"] == {"t": 10}
 
 
+class SlowSource(CountingSource):
+    """A batch every 50 ms: a time limit, not the frame budget, ends the run."""
+
+    def next(self):
+        import time
+
+        time.sleep(0.05)
+        return super().next()
+
+
+def test_a_time_limit_stops_the_run_after_a_final_evaluation_and_a_resume_sums_the_sittings(tmp_path):
+    evaluate = WinRate()
+    s = run(cfg(tmp_path, total_frames=10**9, eval_every=10**8, time_limit_min=0.01), SlowSource(), evaluate)
+    assert s["stopped_by"] == "time limit" and 0.6 <= s["wall_time_s"] < 5 and 0 < s["frames"] < 10**9
+    assert [f for f, _ in s["eval_history"]] == [s["frames"]] and evaluate.calls == [0]  # evaluated once, at the end
+    more = run(cfg(tmp_path, total_frames=10**9, eval_every=10**8, time_limit_min=0.02,
+                   resume=str(tmp_path / "r")), SlowSource(), WinRate())  # a later sitting with more time
+    assert more["frames"] > s["frames"] and 1.2 <= more["wall_time_s"] < 8 and more["stopped_by"] == "time limit"
+    done = run(cfg(tmp_path / "b", time_limit_min=60), CountingSource(), WinRate())
+    assert done["stopped_by"] == "frame budget" and done["frames"] == 100
+    with pytest.raises(Exception, match="time_limit_min|time-limit-min"):
+        cfg(tmp_path, time_limit_min=0).validate()
+
+
 def test_the_nan_guard_works_without_a_gym_env(tmp_path):
     with Trainer("fake", cfg(tmp_path), evaluate=WinRate(), metric="win_rate") as tr:
         with pytest.raises(NonFiniteLoss):
