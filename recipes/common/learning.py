@@ -294,8 +294,8 @@ class Trainer:
         self._source = source  # closed by finish(), after the final checkpoint (which holds its state)
         if self.cfg.resume:
             self._restore()
-        if self.frames >= self.cfg.total_frames or self.solved or self.out_of_time:
-            return
+        if self.frames >= self.cfg.total_frames or self.solved or (self.cfg.resume and self.out_of_time):
+            return  # (a fresh run out of time before its first batch still plays one and evaluates it)
         frames_of = getattr(source, "frames", None) or (lambda batch: batch.numel())
         returns_of = getattr(source, "episode_returns", None)
         with self.run.progress(self.cfg.total_frames, "frames", unit="frame") as bar:
