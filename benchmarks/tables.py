@@ -528,10 +528,28 @@ def t_mcts_speed(made: Made) -> str:
                   "Best ratio"], out)
 
 
+def t_mcts_ladder(made: Made) -> str:
+    """The newest calibration of each board: the rungs' Elo ± standard error, MCTS-1000 at 0."""
+    name = "mcts_ladder.jsonl"
+    newest_rows = {r["board"]: r for r in sorted(load_rows(name), key=lambda r: r["date"])}
+    rows = list(newest_rows.values())
+    made.add(name, rows)
+    made.groups.append("shipped to the evaluator as `modules/mcts_ladder.json`")
+    rungs = sorted({int(p) for r in rows for p in r["ratings"]})
+    out = []
+    for r in rows:
+        cells = [("0 (anchor)" if r["ratings"][str(p)] == 0 and r["se"][str(p)] == 0 else
+                  f"{r['ratings'][str(p)]:+.0f} ± {r['se'][str(p)]:.0f}".replace("-", "−"))
+                 if str(p) in r["ratings"] else "—" for p in rungs]
+        out.append([r["board"].replace("gomoku ", "Gomoku ").replace("x", "×").replace(" k", ", k "), *cells,
+                    num(r["games_per_pair"]), f"{r['seconds'] / 60:.1f} min"])
+    return table(["Board", *(f"MCTS-{num(p)}" for p in rungs), "games per pair", "calibration time"], out)
+
+
 def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
     def make(made: Made) -> str:
         name = "distributed_scaling_halfcheetah.jsonl"
-        rows = load_rows(name)
+        rows = [r for r in load_rows(name) if "--repeats" not in r["command"]]  # seed repeats: their own table
         if frames is not None:
             rows = [r for r in rows if abs(r["frames"] - frames) < 0.05 * frames]
         made.add(name, rows)
@@ -551,6 +569,41 @@ def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
         return table(["Side (64 envs in all)", "frames", "env frames/s", "wall", f"frames to {target}",
                       f"wall to {target}", "final eval", "best eval", "learner update per iteration",
                       "waiting for rollouts", "broadcast"], out)
+
+    return make
+
+
+def mean_sd(xs: list, digits: int = 0) -> str:
+    """mean ± sample standard deviation (one value: itself)."""
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return "—"
+    return f"{num(statistics.mean(xs), digits)} ± {num(statistics.stdev(xs), digits)}" if len(xs) > 1 else num(xs[0])
+
+
+def t_distributed_parity(env: str) -> Callable[[Made], str]:
+    """One process against 2 Ray actors, seed by seed (benchmarks.distributed_scaling --repeats: the runs whose
+    command asked for several seeds), then mean ± sd of each column."""
+    def make(made: Made) -> str:
+        name = f"distributed_scaling_{env}.jsonl"
+        rows = [r for r in load_rows(name) if "--repeats" in r["command"]]
+        made.add(name, rows)
+        sides = [("ppo", "one process"), *((f"ray×{a}", f"{a} Ray actors")
+                                           for a in sorted({r["num_actors"] for r in rows if "num_actors" in r}))]
+        seeds = sorted({r["seed"] for r in rows})
+        get = {(r["side"], r["seed"]): r for r in rows}
+        out = []
+        for key, label in sides:
+            rs = [get[(key, s)] for s in seeds if (key, s) in get]
+            for r in rs:
+                out.append([label, r["seed"], num(r["final"]), num(r["best"]), num(r["sps"]),
+                            f"{num(r['wall_s'] / 60, 1)} min", num(r["load"][0], 1)])
+            out.append([f"**{label}, mean ± sd**", f"{len(rs)} seeds", f"**{mean_sd([r['final'] for r in rs])}**",
+                        mean_sd([r["best"] for r in rs]), mean_sd([r["sps"] for r in rs]),
+                        f"{mean_sd([r['wall_s'] / 60 for r in rs], 1)} min", ""])
+        frames = kilo(rows[0]["frames"]) if rows else "—"
+        return table([f"Side ({frames} frames each)", "seed", "final eval", "best eval", "env frames/s", "wall",
+                      "load (1 min)"], out)
 
     return make
 
@@ -610,7 +663,7 @@ def t_distributed_ppo_results(made: Made) -> str:
     out = part_table(lambda r: chapter_of(r) == 12, label=None,
                      book="Book (final eval, 3 seeds, 4M steps per actor)")(made)
     name = "distributed_scaling_halfcheetah.jsonl"
-    rows = load_rows(name)
+    rows = [r for r in load_rows(name) if "--repeats" not in r["command"]]  # seed repeats: a table of their own
     made.add(name, rows)
     for command in dict.fromkeys(r["command"] for r in rows):
         rs = [r for r in rows if r["command"] == command]
@@ -709,9 +762,11 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "peers_halfcheetah": t_peers("halfcheetah"),
     "peers_pong": t_peers("pong"),
     "mcts_speed": t_mcts_speed,
+    "mcts_ladder": t_mcts_ladder,
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),
+    "distributed_parity_halfcheetah": t_distributed_parity("halfcheetah"),
     "deep_sea": t_deep_sea,
     "montezuma_cpu": t_montezuma_cpu,
     "versus_commit": t_versus_commit,

@@ -9,14 +9,19 @@
 Algorithm (book 14.3), repeated until --total-frames positions have been played:
     self-play: each of the N actors plays games_per_actor games at once with the newest network f_θ; per move, MCTS
         (PUCT, Dirichlet root noise, tree reuse, 8 leaves per round) gives π(·|s) = N(s, ·) / Σ N(s, ·), and the
-        move is drawn from π^(1/τ), τ 1 for the first 16 moves, then τ → 0; Go resigns below the threshold
+        move is drawn from π^(1/τ), τ 1 for the first 16 moves, then τ → 0; Go resigns below the threshold.
+        --search gumbel instead: Gumbel-Top-k root actions, Sequential Halving, π = softmax(logits + σ(completed
+        Q)), the move Sequential Halving chose (modules/gumbel.py). --full-search-prob p < 1 (playout caps): a
+        fraction p of the moves get the full search and are policy targets, the rest --fast-simulations
     replay: every position (s, π, z), z the game's outcome for the player to move at s, into a uniform buffer
+        (with playout caps also its policy weight: 0 for a fast search's move, whose π does not train)
     ---- the update ------------------------------------------------------------------------------------------
         (p, v) = f_θ(s) on a sampled batch, each position under one of the board's 8 symmetries
         l = −πᵀ log p + (z − v)²;  SGD with momentum 0.9 and weight decay c‖θ‖² (modules/az_loss.py)
     evaluation, every --eval-every positions: f_θ with search against the previous evaluated network (Elo, the
         book's only yardstick) and against references that do not drift: a random player, plain MCTS with random
-        rollouts (Gomoku), perfect play (boards small enough to solve: tic-tac-toe)
+        rollouts (Gomoku; also --ladder, rungs of 250-4,000 playouts whose Elo is fixed per board, on which the
+        network's anchored Elo is fitted), perfect play (boards small enough to solve: tic-tac-toe)
 
 No gating, as the book: actors always play the latest θ. Actors play the next round while the learner trains on
 the one that came back, so θ in self-play is one round old. frames are self-play positions (moves played).
@@ -43,6 +48,7 @@ from modules import mcts
 from modules.az_data import augment, position_buffer
 from modules.az_loss import AlphaZeroLoss
 from modules.az_network import AlphaZeroNet, network_evaluator, read_network
+from modules.mcts_ladder import CALIBRATION_GAMES, RUNGS, Ladder, board_name
 from modules.minimax import Minimax
 from modules.players import elo_update, mcts_player, play_match, random_player
 from modules.self_play import Resignation
@@ -108,6 +114,19 @@ class Config(LearningConfig):
     """MCTS simulations per move (the book: 200 Go, 380 Gomoku)"""
     leaves_per_round: int = 8
     """descents per round kept apart by virtual loss, evaluated together (the book: 8)"""
+    search: Literal["puct", "gumbel"] = "puct"
+    """puct: the book's search (PUCT, Dirichlet root noise, π = visit counts, τ schedule, tree reuse); gumbel:
+    Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
+    the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
+    in self-play, evaluation and GTP games"""
+    max_considered_actions: int = 16
+    """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
+    full_search_prob: float = 1.0
+    """playout cap randomisation (KataGo): probability that a self-play move gets the full search (--num-simulations,
+    root noise) and becomes a policy target; the other moves get --fast-simulations and train only the value
+    (1: every move is a full search, as the book)"""
+    fast_simulations: int = 0
+    """simulations of a fast-search move when --full-search-prob < 1 (0: a quarter of --num-simulations)"""
     dirichlet_epsilon: float = 0.25
     """ε of the Dirichlet noise mixed into the root prior in self-play (0: none)"""
     dirichlet_alpha: float = 0.03
@@ -162,6 +181,14 @@ class Config(LearningConfig):
     """MCTS simulations per move in evaluation games (0: --num-simulations)"""
     eval_opening_moves: int = 2
     """first moves of evaluation games drawn from π with τ 1, so the games differ"""
+    ladder: tuple[int, ...] = RUNGS
+    """gomoku larger than 3×3: also play pure MCTS with random rollouts at these playouts per move in each
+    evaluation, rungs whose Elo is fixed per board (MCTS-1000 rated 0; modules/mcts_ladder.py), and rate the network
+    on them, anchored_elo (a Bradley-Terry fit over every evaluation game, the rungs fixed); 0 for none"""
+    ladder_games: int = 0
+    """games against each rung per evaluation, colours alternating (0: --eval-games)"""
+    ladder_calibration_games: int = CALIBRATION_GAMES
+    """games per pair of rungs when the board has no shipped calibration and the first evaluation measures one"""
     gnugo_level: tuple[int, ...] = (1,)
     """go: also play GNU Go at these levels (0-10) in each evaluation, through GTP, e.g. --gnugo-level 1 5 10
     (-1: not)"""
@@ -184,9 +211,13 @@ class Config(LearningConfig):
             self.board_size = 9 if self.env == "go" else 13
         if isinstance(self.gnugo_level, int):  # one level (and config.json of runs from before levels were a list)
             self.gnugo_level = (self.gnugo_level,)
+        if isinstance(self.ladder, int):  # one rung, or 0 for none, given from code
+            self.ladder = (self.ladder,)
         super().__post_init__()
         if self.pass_after == -1:  # resolved here, so that config.json records the move
             self.pass_after = self.board_size ** 2 // 2
+        if self.fast_simulations == 0 and self.full_search_prob < 1:  # resolved here too
+            self.fast_simulations = max(1, self.num_simulations // 4)
 
     def env_family(self) -> str:
         if self.env == "gomoku" and self.board_size <= 7:
@@ -198,7 +229,7 @@ class Config(LearningConfig):
         if self.env == "gomoku" and not 1 <= self.win_length <= self.board_size:
             raise ConfigError("win_length", self.win_length, f"must be in 1..{self.board_size} (--board-size)")
         for name in ("num_actors", "games_per_actor", "num_simulations", "leaves_per_round", "num_blocks", "filters",
-                     "fc", "batch_size", "replay_capacity", "eval_games", "board_size"):
+                     "fc", "batch_size", "replay_capacity", "eval_games", "board_size", "max_considered_actions"):
             check_int(self, name)
         for name in ("opening_moves", "resign_after", "min_games", "eval_simulations", "eval_opening_moves",
                      "padding", "gnugo_games", "pass_after"):
@@ -206,6 +237,11 @@ class Config(LearningConfig):
         check_positive(self, "lr")
         check_positive(self, "sample_reuse")
         check_unit(self, "dirichlet_epsilon")
+        check_unit(self, "full_search_prob", open_low=True)
+        check_int(self, "fast_simulations", lo=0)
+        if self.full_search_prob < 1 and not 1 <= self.fast_simulations <= self.num_simulations:
+            raise ConfigError("fast_simulations", self.fast_simulations, f"must be in 1..{self.num_simulations} "
+                              "(--num-simulations) with --full-search-prob below 1")
         check_unit(self, "resign_playout_fraction")
         check_unit(self, "momentum")
         if not self.dirichlet_alpha > 0:
@@ -213,6 +249,9 @@ class Config(LearningConfig):
         for level in self.gnugo_level:
             if not -1 <= level <= 10:
                 raise ConfigError("gnugo_level", level, "must be in 0..10 (GNU Go's levels), or -1 for none")
+        check_int(self, "ladder", lo=0)  # 0: no ladder
+        check_int(self, "ladder_games", lo=0)
+        check_int(self, "ladder_calibration_games", lo=2)
         if not -1.0 <= self.resign_threshold <= 1.0:
             raise ConfigError("resign_threshold", self.resign_threshold, "must be in [-1, 1] (-1: never resign)")
 
@@ -249,7 +288,8 @@ def eval_player(cfg: Config, evaluate, simulations: int, opening_moves: int | No
     ``simulations``, τ 1 for --eval-opening-moves, and the run's Go search rules (--pass-after, --settle)."""
     return mcts_player(evaluate, simulations, leaves_per_round=cfg.leaves_per_round,
                        opening_moves=cfg.eval_opening_moves if opening_moves is None else opening_moves,
-                       pass_after=cfg.pass_after, settle=cfg.settle)
+                       pass_after=cfg.pass_after, settle=cfg.settle, search=cfg.search,
+                       max_considered=cfg.max_considered_actions)
 
 
 def match_scores(cfg: Config, me, opponent, games: int, rng: np.random.Generator) -> np.ndarray:
@@ -293,7 +333,8 @@ def vs_initial(run_dir: str, games: int = 32, simulations: int = 0, seed: int = 
 
 class Evaluator:
     """f_θ with search against the previous evaluated network (Elo), a random player, plain MCTS with random
-    rollouts (Gomoku larger than 3×3) and perfect play (boards of at most 9 points)."""
+    rollouts (Gomoku larger than 3×3: at the network's simulations, and the --ladder rungs of fixed Elo, on which
+    the network gets its anchored Elo) and perfect play (boards of at most 9 points)."""
 
     def __init__(self, cfg: Config, net: AlphaZeroNet, device: str):
         self.cfg, self.net, self.device = cfg, net, device
@@ -305,6 +346,12 @@ class Evaluator:
         small = make_game(cfg, 1).num_points <= 9
         self.minimax = Minimax(make_game(cfg, 1)) if small else None
         self._reachable = None
+        rungs = tuple(p for p in cfg.ladder if p > 0) if cfg.env == "gomoku" and not small else ()
+        self.ladder = Ladder(lambda n: make_game(cfg, n), board_name(cfg.board_size, cfg.win_length), rungs,
+                             cfg.ladder_games or cfg.eval_games, self.rng, leaves_per_round=cfg.leaves_per_round,
+                             opening_moves=cfg.eval_opening_moves, calibration_games=cfg.ladder_calibration_games,
+                             log=None if cfg.quiet else lambda msg: print(msg, flush=True)) if rungs else None
+        self.run_dir = None  # where a ladder calibration measured by this run is written (train sets it)
 
     def _evaluate_fn(self, state: dict):
         """The MCTS evaluation function of the network with weights ``state``."""
@@ -334,6 +381,8 @@ class Evaluator:
             rollouts = mcts_player(mcts.rollout_evaluator(self.rng), self.sims, select=mcts.ucb1(1.0),
                                    leaves_per_round=cfg.leaves_per_round, opening_moves=cfg.eval_opening_moves)
             out["win_rate_vs_mcts"] = float((self._match(me, rollouts, cfg.eval_games) == 1).mean())
+        if self.ladder is not None:  # win_rate_vs_mcts<playouts> per rung and anchored_elo
+            out.update(self.ladder.evaluate(me, vs_previous, self.run_dir))
         if cfg.env == "go":
             for level in sorted({level for level in cfg.gnugo_level if level >= 0}):
                 out.update(self.against_gnugo(evaluate, level))
@@ -384,7 +433,7 @@ class Evaluator:
         engine = GTPEngine(evaluate, self.sims, board_size=cfg.board_size,
                            komi=cfg.komi, ko=cfg.ko, leaves_per_round=cfg.leaves_per_round, has_network=True,
                            seed=int(self.rng.integers(2**31)), pass_after=cfg.pass_after,
-                           settle=cfg.settle)
+                           settle=cfg.settle, search=cfg.search)
         wins, forfeits, disputed = 0, 0, 0
         for i in range(cfg.gnugo_games):
             ours, theirs = EngineClient(engine, "alphazero"), GTPClient(command, name=f"gnugo-{level}")
@@ -406,11 +455,14 @@ class Evaluator:
                 f"gnugo_forfeits_level{level}": forfeits, f"gnugo_disputed_level{level}": disputed}
 
     def state_dict(self) -> dict:
-        return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state}
+        return {"previous": self.previous, "elo": self.elo, "rng": self.rng.bit_generator.state,
+                **({"ladder": self.ladder.state_dict()} if self.ladder is not None else {})}
 
     def load_state_dict(self, state: dict) -> None:
         self.previous, self.elo = state["previous"], state["elo"]
         self.rng.bit_generator.state = state["rng"]
+        if self.ladder is not None and "ladder" in state:  # the calibration and the game record so far
+            self.ladder.load_state_dict(state["ladder"])
 
 
 @dataclass
@@ -447,6 +499,7 @@ def train(cfg: Config) -> dict:
                  resignation=Attributes(resignation, "threshold"),
                  learner=Attributes(learner, "games", "steps_carry", "winner_min_values", "seconds"))
         sgf_dir = evaluator.sgf_dir = tr.dir / "sgf"
+        evaluator.run_dir = tr.dir
         for games in tr.batches(source):
             buffer.extend(games.positions)
             learner.games += len(games.winners)
@@ -479,7 +532,7 @@ def train(cfg: Config) -> dict:
         summary = tr.finish(games=learner.games, learner_steps=tr.updates, buffer_positions=len(buffer),
                             learner_steps_per_s=round(tr.updates / learner.seconds, 2) if learner.seconds else None,
                             resign_threshold=resignation.threshold if resignation.enabled else None, **stats,
-                            **_perfect_play_summary(tr))
+                            **_perfect_play_summary(tr), **_ladder_summary(tr, evaluator))
         _plot_win_rates(tr)
         return summary
 
@@ -491,6 +544,17 @@ def _save_sgf(directory: Path, round_index: int, records: list[str]) -> None:
     directory.mkdir(parents=True, exist_ok=True)
     for i, text in enumerate(records):
         (directory / f"selfplay_round{round_index:05d}_actor{i}.sgf").write_text(text)
+
+
+def _ladder_summary(tr: Trainer, evaluator: Evaluator) -> dict:
+    """The last evaluation on the MCTS ladder: the network's anchored Elo, and each rung's fixed Elo and win rate."""
+    if not tr.eval_extras or "anchored_elo" not in tr.eval_extras[-1][1]:
+        return {}
+    last, ladder = tr.eval_extras[-1][1], evaluator.ladder
+    return {"anchored_elo": last["anchored_elo"], "anchored_elo_se": last["anchored_elo_se"],
+            "vs_mcts_ladder": {str(p): {"elo": ladder.calibration["ratings"][str(p)],
+                                        "win_rate": last[f"win_rate_vs_mcts{p}"]} for p in ladder.rungs},
+            "mcts_ladder_calibration": ladder.source}
 
 
 def _perfect_play_summary(tr: Trainer) -> dict:
@@ -510,8 +574,8 @@ def _plot_win_rates(tr: Trainer) -> Path | None:
     keys = [k for k in tr.eval_extras[-1][1] if k.startswith(("win_rate", "score"))]
     fig, ax = plt.subplots(figsize=(8, 4.5))
     for key in keys:
-        ax.plot([f for f, _ in tr.eval_extras], [m[key] for _, m in tr.eval_extras], marker="o", markersize=3,
-                label=key.replace("_", " "))
+        ax.plot([f for f, _ in tr.eval_extras], [m.get(key, np.nan) for _, m in tr.eval_extras], marker="o",
+                markersize=3, label=key.replace("_", " "))  # nan: a key that earlier evaluations lack (resumed)
     if "minimax_losses" in tr.eval_extras[-1][1]:
         games = [sum(m[f"minimax_{k}"] for k in ("wins", "draws", "losses")) for _, m in tr.eval_extras]
         ax.plot([f for f, _ in tr.eval_extras],
@@ -521,7 +585,13 @@ def _plot_win_rates(tr: Trainer) -> Path | None:
     ax.set_xlabel("self-play positions")
     ax.set_title(f"alphazero on {tr.cfg.env} {tr.cfg.board_size}x{tr.cfg.board_size}, seed {tr.cfg.seed}")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    elo = []
+    if "anchored_elo" in tr.eval_extras[-1][1]:  # Elo points, on an axis of their own
+        twin = ax.twinx()
+        elo = twin.plot([f for f, _ in tr.eval_extras], [m.get("anchored_elo", np.nan) for _, m in tr.eval_extras],
+                        "k--^", markersize=3, label="anchored Elo (right axis)")
+        twin.set_ylabel("Elo above pure MCTS-1000")
+    ax.legend(handles=ax.get_legend_handles_labels()[0] + elo, fontsize=8)
     fig.tight_layout()
     path = tr.dir / "win_rates.png"
     fig.savefig(path, dpi=110)

@@ -59,8 +59,9 @@ class SelfPlayWorker:
                          rng=self.rng, leaves_per_round=cfg.leaves_per_round,
                          dirichlet=(cfg.dirichlet_epsilon, cfg.dirichlet_alpha) if cfg.dirichlet_epsilon > 0 else None,
                          opening_moves=cfg.opening_moves, resignation=resignation, sgf_games=1,
-                         pass_after=cfg.pass_after, settle=cfg.settle,
-                         names=(f"actor{self.index}", f"actor{self.index}"))
+                         pass_after=cfg.pass_after, settle=cfg.settle, search=cfg.search,
+                         max_considered=cfg.max_considered_actions, full_search_prob=cfg.full_search_prob,
+                         fast_simulations=cfg.fast_simulations, names=(f"actor{self.index}", f"actor{self.index}"))
         self.busy_s += time.perf_counter() - t0
         self.positions += out.positions.shape[0]
         return out, self.state_dict()

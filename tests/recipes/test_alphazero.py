@@ -49,6 +49,17 @@ def test_a_tic_tac_toe_run_writes_what_every_recipe_writes(local_ray, tmp_path):
     assert all(0.0 <= row[k] <= 1.0 for k in ("final vs initial", "initial vs random", "final vs random"))
 
 
+def test_gumbel_search_and_playout_caps_are_one_option_each(local_ray, tmp_path):
+    """The same tiny run with --search gumbel and --full-search-prob 0.5: it trains and evaluates (against perfect
+    play too), and config.json records the resolved fast-search budget."""
+    s = alphazero.train(alphazero.Config(**SMOKE, search="gumbel", full_search_prob=0.5,
+                                         run_dir=str(tmp_path / "run")))
+    cfg = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert (cfg["search"], cfg["full_search_prob"], cfg["fast_simulations"]) == ("gumbel", 0.5, 2)
+    assert s["learner_steps"] > 0 and sum(s["vs_minimax"].values()) == 36 and len(s["eval_history"]) == 2
+    assert alphazero.Config(full_search_prob=0.25, num_simulations=40).fast_simulations == 10
+
+
 def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, monkeypatch):
     """The round in flight (its θ and the actors' RNG states), the replay, the learner and the evaluator are in
     the checkpoint: a resumed run ends bit-identical to one that never stopped."""
@@ -140,6 +151,9 @@ def test_the_gtp_engine_takes_a_book_go_checkpoint(tmp_path):
     (["--num-simulations", "0"], "--num-simulations"),
     (["--init-from", "book:/nowhere/training_steps_1.ckpt"], "--init-from"),
     (["--resign-threshold", "-2"], "--resign-threshold"),
+    (["--full-search-prob", "0"], "--full-search-prob"),
+    (["--full-search-prob", "0.25", "--num-simulations", "8", "--fast-simulations", "9"], "--fast-simulations"),
+    (["--max-considered-actions", "0"], "--max-considered-actions"),
 ])
 def test_bad_options_are_one_line_and_exit_2(argv, option, monkeypatch, capsys):
     code, out, err = run_main("alphazero", [*argv, "--logger", "none"], monkeypatch, capsys)
