@@ -321,10 +321,12 @@ def t_chapters(made: Made) -> str:
             else:
                 ours = prefix + ", ".join(f"{v:.0f}" for v in vals)
         elif src == "distributed_scaling:ppo":
-            r = max((r for r in load_rows("distributed_scaling_halfcheetah.jsonl") if r["side"] == "ppo"),
-                    key=lambda r: r["frames"])
-            made.add("distributed_scaling_halfcheetah.jsonl", [r])
-            ours = f"HalfCheetah {num(r['final'])}"
+            ppo = [r for r in load_rows("distributed_scaling_halfcheetah.jsonl") if r["side"] == "ppo"]
+            top = max(r["frames"] for r in ppo)  # the 1M-frame runs; seeds from the seed-repeat runs
+            rs = sorted((r for r in ppo if r["frames"] == top and "--repeats" in r["command"]),
+                        key=lambda r: r["seed"]) or [max(ppo, key=lambda r: r["frames"])]
+            made.add("distributed_scaling_halfcheetah.jsonl", rs)
+            ours = f"HalfCheetah {by_seed([r['final'] for r in rs])}"
         elif src == "deep_sea:ppo_rnd@16":
             rs = [r for r in load_rows("deep_sea.jsonl") if r["method"] == "ppo_rnd" and r["size"] == 16]
             made.add("deep_sea.jsonl", rs)
@@ -603,7 +605,7 @@ def t_distributed_parity(env: str) -> Callable[[Made], str]:
                         f"{mean_sd([r['wall_s'] / 60 for r in rs], 1)} min", ""])
         frames = kilo(rows[0]["frames"]) if rows else "—"
         return table([f"Side ({frames} frames each)", "seed", "final eval", "best eval", "env frames/s", "wall",
-                      "load (1 min)"], out)
+                      "load at the end (1 min)"], out)
 
     return make
 

@@ -187,6 +187,21 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
 
 
 @pytest.mark.slow  # a whole default run
+def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray, tmp_path):
+    """The tic-tac-toe preset with --search gumbel at 8 simulations, in self-play and in evaluation, seed 0. On
+    seeds 0-3 the final network lost 0 / 1 / 0 / 1 of the 36 games against perfect play (every first move, both
+    colours), won 85-100% against a random player, and its raw value had the minimax value's sign on 84-92% of the
+    reachable decided positions: close to perfect play, not yet always there (the docs say where it fails), so the
+    bars leave that margin rather than claim "never loses"."""
+    s = alphazero.train(alphazero.Config(board_size=3, win_length=3, search="gumbel", num_simulations=8,
+                                         eval_simulations=8, seed=0, logger="none", quiet=True,
+                                         run_dir=str(tmp_path / "run")))
+    assert s["vs_minimax"]["losses"] <= 3 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
+    assert s["value_sign_agreement"] >= 0.75
+    assert s["final_eval_win_rate_vs_random"] >= 0.7
+
+
+@pytest.mark.slow  # a whole default run
 def test_small_gomoku_from_scratch_beats_plain_mcts_with_as_many_simulations(local_ray, tmp_path):
     """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (30k self-play positions), seed 0: the final network
     with 32 simulations against plain MCTS with 32 random-rollout simulations, 50 games, colours alternating.
