@@ -769,6 +769,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),
     "distributed_parity_halfcheetah": t_distributed_parity("halfcheetah"),
+    "distributed_parity_cartpole": t_distributed_parity("cartpole"),
     "deep_sea": t_deep_sea,
     "montezuma_cpu": t_montezuma_cpu,
     "versus_commit": t_versus_commit,
