@@ -7,10 +7,10 @@ batched tree of modules/mcts.py: the same descents, expansions and backups, othe
 
 Root: g(a) ~ Gumbel(0, scale) for every legal action; the m = min(max_considered, legal) actions with the largest
 g(a) + logits(a) are considered (a sample without replacement from the prior). Sequential Halving spends the
-simulations in phases: each phase gives every action still in an equal share of visits, then the better half by
-g + logits + σ(q̂) stays; a descent visits the remaining action that is behind the phase's count (the best
-scored first). The move played is the best scored of the most visited considered actions, so with scale 1 it is a
-sample that the search improved, with scale 0 the search's best.
+simulations in phases: each phase gives every action still in an equal share of visits (a descent takes the kept
+action with the fewest, the best scored first), then the better half by g + logits + σ(q̂) stays. The move played
+is the best scored of the most visited survivors, so with scale 1 it is a sample that the search improved, with
+scale 0 the search's best.
 
     σ(q̂) = (c_visit + max_b N(b)) · c_scale · q̂,   q̂: completed Q, min-max normalised over the node's actions
     completed Q(a) = Q(a) = W / N where N(a) > 0, else v_mix, the node's value mixed with the visited Q:
