@@ -548,6 +548,31 @@ def t_mcts_ladder(made: Made) -> str:
     return table(["Board", *(f"MCTS-{num(p)}" for p in rungs), "games per pair", "calibration time"], out)
 
 
+def t_alphazero_search(made: Made) -> str:
+    """benchmarks.alphazero_search: per variant, each seed's final anchored Elo and win rates against MCTS-500 and
+    MCTS-1000, then mean ± sd; the runs of the newest invocation."""
+    name = "alphazero_search.jsonl"
+    rows = load_rows(name)
+    command = rows[-1]["command"]
+    rows = [r for r in rows if r["command"] == command and r["date"] == rows[-1]["date"]]
+    made.add(name, rows)
+    out = []
+    for v in dict.fromkeys(r["variant"] for r in rows):
+        rs = sorted((r for r in rows if r["variant"] == v), key=lambda r: r["seed"])
+        for r in rs:
+            w = r["final_win_rates"]
+            out.append([f"`{v}`", r["seed"], num(r["final_anchored_elo"]), f"{num(100 * w['win_rate_vs_mcts500'])}%",
+                        f"{num(100 * w['win_rate_vs_mcts1000'])}%", kilo(r["frames"]), num(r["games"]),
+                        f"{r['wall_s'] / 60:.1f} min", f"{r['eval_s'] / 60:.1f} min"])
+        elo = mean_sd([r["final_anchored_elo"] for r in rs])
+        out.append([f"**`{v}`, mean ± sd**", f"{len(rs)} seeds", f"**{elo}**",
+                    f"{mean_sd([100 * r['final_win_rates']['win_rate_vs_mcts500'] for r in rs])}%",
+                    f"{mean_sd([100 * r['final_win_rates']['win_rate_vs_mcts1000'] for r in rs])}%",
+                    kilo(statistics.mean(r["frames"] for r in rs)), "", "", ""])
+    return table(["Variant", "seed", "anchored Elo (final)", "vs MCTS-500", "vs MCTS-1000", "positions", "games",
+                  "wall", "of it evaluating"], out)
+
+
 def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
     def make(made: Made) -> str:
         name = "distributed_scaling_halfcheetah.jsonl"
@@ -765,6 +790,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "peers_pong": t_peers("pong"),
     "mcts_speed": t_mcts_speed,
     "mcts_ladder": t_mcts_ladder,
+    "alphazero_search": t_alphazero_search,
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),
