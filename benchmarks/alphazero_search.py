@@ -28,7 +28,7 @@ import json
 import statistics
 from pathlib import Path
 
-from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loadavg
+from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loadavg, mean_sd
 
 OUT = RESULTS / "alphazero_search.jsonl"
 VARIANTS = {
@@ -100,13 +100,6 @@ def elo_at(curve: list[dict], train_s: float) -> float | None:
     """The anchored Elo of the last evaluation at or before ``train_s`` of training (None before the first)."""
     before = [c["anchored_elo"] for c in curve if c["train_s"] <= train_s and c["anchored_elo"] is not None]
     return before[-1] if before else None
-
-
-def mean_sd(xs: list) -> str:
-    xs = [x for x in xs if x is not None]
-    if not xs:
-        return "—"
-    return f"{statistics.mean(xs):.0f} ± {statistics.stdev(xs):.0f}" if len(xs) > 1 else f"{xs[0]:.0f}"
 
 
 def report(rows: list[dict]) -> str:

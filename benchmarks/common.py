@@ -73,6 +73,14 @@ def median(xs: list) -> float | None:
     return statistics.median(xs) if xs else None
 
 
+def mean_sd(xs: list, show: Callable = lambda v: f"{v:.0f}") -> str:
+    """mean ± sample standard deviation over seeds, each number written by ``show`` (one value: itself; none: —)."""
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return "—"
+    return f"{show(statistics.mean(xs))} ± {show(statistics.stdev(xs))}" if len(xs) > 1 else show(xs[0])
+
+
 def fmt(x, spec: str = ".0f", none: str = "—") -> str:
     return none if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 

@@ -27,7 +27,7 @@ import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
-from benchmarks.common import RESULTS, ROOT
+from benchmarks.common import RESULTS, ROOT, mean_sd as common_mean_sd
 from benchmarks.versus_commit import comparisons
 from recipes.common.solved import threshold
 
@@ -601,11 +601,8 @@ def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
 
 
 def mean_sd(xs: list, digits: int = 0) -> str:
-    """mean ± sample standard deviation (one value: itself)."""
-    xs = [x for x in xs if x is not None]
-    if not xs:
-        return "—"
-    return f"{num(statistics.mean(xs), digits)} ± {num(statistics.stdev(xs), digits)}" if len(xs) > 1 else num(xs[0])
+    """mean ± sample standard deviation over seeds, in the tables' number style."""
+    return common_mean_sd(xs, lambda v: num(v, digits))
 
 
 def t_distributed_parity(env: str) -> Callable[[Made], str]:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from modules import mcts
-from modules.players import mcts_player, play_match
+from modules.players import match_scores, mcts_player
 from modules.rating import fit_elo, tally
 
 RUNGS = (250, 500, 1000, 2000, 4000)
@@ -50,15 +50,6 @@ def rung_player(playouts: int, rng: np.random.Generator, *, leaves_per_round: in
     """Pure MCTS with ``playouts`` random-rollout simulations per move."""
     return mcts_player(mcts.rollout_evaluator(rng), playouts, select=mcts.ucb1(UCB_C),
                        leaves_per_round=leaves_per_round, opening_moves=opening_moves)
-
-
-def match_scores(new_game, me, opponent, games: int, rng: np.random.Generator) -> np.ndarray:
-    """Scores (1 win, ½ draw, 0 loss) of ``me`` in ``games`` games against ``opponent``, black in the first half
-    (``new_game(n)``: a fresh batch of n games of the board)."""
-    half = (games + 1) // 2
-    as_black = play_match(new_game(half), me, opponent, rng) if half else np.zeros(0)
-    as_white = play_match(new_game(games - half), opponent, me, rng) if games > half else np.zeros(0)
-    return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
 
 
 def calibration_pairs(rungs) -> list[tuple[int, int]]:

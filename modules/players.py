@@ -42,6 +42,15 @@ def mcts_player(evaluate, num_simulations: int, *, leaves_per_round: int = 8, te
     return act
 
 
+def match_scores(new_game, me, opponent, games: int, rng: np.random.Generator) -> np.ndarray:
+    """Scores (1 win, ½ draw, 0 loss) of ``me`` in ``games`` games against ``opponent``, black in the first half
+    (``new_game(n)``: a fresh batch of n games of the board)."""
+    half = (games + 1) // 2
+    as_black = play_match(new_game(half), me, opponent, rng) if half else np.zeros(0)
+    as_white = play_match(new_game(games - half), opponent, me, rng) if games > half else np.zeros(0)
+    return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
+
+
 def play_match(game: BatchedBoard, black, white, rng: np.random.Generator, progress=None) -> np.ndarray:
     """Plays every game of ``game`` (a fresh batch) to its end; returns the winners (+1 black, −1 white, 0 draw)."""
     while not game.done.all():

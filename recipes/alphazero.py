@@ -44,11 +44,11 @@ from tensordict.nn import TensorDictModule
 
 from envs.board import Go, Gomoku
 from envs.errors import ConfigError
-from modules import mcts
+from modules import players
 from modules.az_data import augment, position_buffer
 from modules.az_loss import AlphaZeroLoss
 from modules.az_network import AlphaZeroNet, network_evaluator, read_network
-from modules.mcts_ladder import CALIBRATION_GAMES, RUNGS, Ladder, board_name
+from modules.mcts_ladder import CALIBRATION_GAMES, RUNGS, Ladder, board_name, rung_player
 from modules.minimax import Minimax
 from modules.players import elo_update, mcts_player, play_match, random_player
 from modules.self_play import Resignation
@@ -293,11 +293,8 @@ def eval_player(cfg: Config, evaluate, simulations: int, opening_moves: int | No
 
 
 def match_scores(cfg: Config, me, opponent, games: int, rng: np.random.Generator) -> np.ndarray:
-    """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games, black in the first half."""
-    half = (games + 1) // 2
-    as_black = play_match(make_game(cfg, half), me, opponent, rng)
-    as_white = play_match(make_game(cfg, games - half), opponent, me, rng)
-    return np.concatenate([(as_black + 1) / 2, (1 - as_white) / 2])
+    """Scores (1 win, ½ draw, 0 loss) of ``me`` over ``games`` games of the run's board, black in the first half."""
+    return players.match_scores(lambda n: make_game(cfg, n), me, opponent, games, rng)
 
 
 def vs_initial(run_dir: str, games: int = 32, simulations: int = 0, seed: int = 1, *, quiet: bool = False) -> dict:
@@ -378,8 +375,8 @@ class Evaluator:
         out = {"elo": self.elo, "score_vs_previous": float(vs_previous.mean()),
                "win_rate_vs_random": float((self._match(me, random_player, cfg.eval_games) == 1).mean())}
         if cfg.env == "gomoku" and self.minimax is None:
-            rollouts = mcts_player(mcts.rollout_evaluator(self.rng), self.sims, select=mcts.ucb1(1.0),
-                                   leaves_per_round=cfg.leaves_per_round, opening_moves=cfg.eval_opening_moves)
+            rollouts = rung_player(self.sims, self.rng, leaves_per_round=cfg.leaves_per_round,
+                                   opening_moves=cfg.eval_opening_moves)  # plain MCTS, as the ladder's rungs
             out["win_rate_vs_mcts"] = float((self._match(me, rollouts, cfg.eval_games) == 1).mean())
         if self.ladder is not None:  # win_rate_vs_mcts<playouts> per rung and anchored_elo
             out.update(self.ladder.evaluate(me, vs_previous, self.run_dir))

@@ -9,13 +9,14 @@ import pytest
 
 from envs.board import Gomoku
 from modules import mcts_ladder
+from modules.players import match_scores
 from tests.conftest import ROOT
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_a_rung_with_more_playouts_beats_one_with_far_fewer_as_either_colour(seed):
     rng = np.random.default_rng(seed)
-    scores = mcts_ladder.match_scores(lambda n: Gomoku(n, 5, 4), mcts_ladder.rung_player(200, rng),
+    scores = match_scores(lambda n: Gomoku(n, 5, 4), mcts_ladder.rung_player(200, rng),
                                       mcts_ladder.rung_player(10, rng), 20, rng)
     assert scores.mean() >= 0.8 and scores[:10].mean() >= 0.7 and scores[10:].mean() >= 0.7, scores
 
