@@ -573,6 +573,31 @@ def t_alphazero_search(made: Made) -> str:
                   "wall", "of it evaluating"], out)
 
 
+def span(xs: list[float]) -> str:
+    """1.0-2.2, or 2.6 when every value rounds alike."""
+    lo, hi = f"{min(xs):.1f}", f"{max(xs):.1f}"
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
+def t_alphazero_gumbel_runs(made: Made) -> str:
+    """Default-sized runs with --search gumbel, one row per setting: tic-tac-toe's games lost to perfect play (of 36)
+    and 6×6's anchored Elo and MCTS-500/1000 win rates (50 games), seed by seed."""
+    name = "alphazero_gumbel_runs.jsonl"
+    rows = load_rows(name)
+    made.add(name, rows)
+    out = []
+    for label in dict.fromkeys(r["label"] for r in rows):
+        rs = sorted((r for r in rows if r["label"] == label), key=lambda r: r["seed"])
+        if "vs_minimax" in rs[0]:
+            result = "lost " + " / ".join(str(r["vs_minimax"]["losses"]) for r in rs) + " of 36 to perfect play"
+        else:
+            result = "; ".join(f"{r['anchored_elo']:+.0f} Elo, {num(100 * r['ladder_win_rates']['500'])}% / "
+                               f"{num(100 * r['ladder_win_rates']['1000'])}% vs MCTS-500 / 1000" for r in rs)
+        out.append([rs[0]["board"].replace("x", "×").replace(" k", ", k "), label, seed_span([r["seed"] for r in rs]),
+                    result, span([r["wall_s"] / 60 for r in rs]) + " min"])
+    return table(["Board", "Setting", "Seeds", "Final network, seed by seed", "wall"], out)
+
+
 def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:
     def make(made: Made) -> str:
         name = "distributed_scaling_halfcheetah.jsonl"
@@ -788,6 +813,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "mcts_speed": t_mcts_speed,
     "mcts_ladder": t_mcts_ladder,
     "alphazero_search": t_alphazero_search,
+    "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),
