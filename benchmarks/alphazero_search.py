@@ -6,7 +6,7 @@ trained, per variant and seed, side by side in one invocation.
     .venv/bin/python -m benchmarks.alphazero_search --variants gumbel --minutes 20 --eval-every 100000000  # a goal
 
 Variants (each the recipe's defaults for the board, i.e. the CPU preset, plus):
-  puct         the book's search (the preset's own)
+  puct         --search puct, the book's search
   gumbel       --search gumbel
   puct-caps    --full-search-prob 0.25 (playout caps; the fast moves get a quarter of the simulations)
   gumbel-caps  --search gumbel --full-search-prob 0.25
@@ -32,7 +32,7 @@ from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loada
 
 OUT = RESULTS / "alphazero_search.jsonl"
 VARIANTS = {
-    "puct": {},
+    "puct": {"search": "puct"},
     "gumbel": {"search": "gumbel"},
     "puct-caps": {"full_search_prob": 0.25},
     "gumbel-caps": {"search": "gumbel", "full_search_prob": 0.25},

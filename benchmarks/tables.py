@@ -297,6 +297,38 @@ def chapter_rows(made: Made, keep: Callable[[dict], bool]) -> list[tuple[dict, s
     return out
 
 
+def alphazero_runs_text(made: Made, label: str, short: bool) -> str:
+    """A chapter row's result from benchmarks.alphazero_runs' rows under ``label`` (its latest run of each seed):
+    the final networks' win rates against pure MCTS-500 and their anchored Elo."""
+    name = "alphazero_gumbel_runs.jsonl"
+    latest = {r["seed"]: r for r in load_rows(name) if r["label"] == label}  # file order: the last one wins
+    rs = [latest[k] for k in sorted(latest)]
+    made.add(name, rs)
+    wins = [100 * r["ladder_win_rates"]["500"] for r in rs]
+    games = rs[0]["ladder_games"]
+    if short:
+        return (f"{seed_span(sorted(latest))}: won {span(wins).replace('.0', '')}% of {games} games against pure "
+                f"MCTS-500; {kilo(statistics.mean(r['frames'] for r in rs))} positions")
+    return (f"{seed_span(sorted(latest))}: **won {' / '.join(num(w) for w in wins)}%** of {games} games against pure "
+            f"MCTS-500; anchored Elo {signed_mean_sd([r['anchored_elo'] for r in rs])}; "
+            f"{span([r['wall_s'] / 60 for r in rs])} min")
+
+
+def signed_mean_sd(xs: list[float]) -> str:
+    """+75 ± 20: an Elo difference's mean with its sign, and the sample sd over seeds."""
+    return f"{statistics.mean(xs):+.0f}" + (f" ± {statistics.stdev(xs):.0f}" if len(xs) > 1 else "")
+
+
+def row_ours(made: Made, r: dict, fr: dict | None, short: bool) -> str:
+    """A chapter row's Ours: from the final returns, from the runs' data it names, or as transcribed."""
+    if fr:
+        return final_eval_text(fr)
+    src = r.get("ours_from", "")
+    if src.startswith("alphazero_runs:"):
+        return alphazero_runs_text(made, src.split(":", 1)[1], short)
+    return r["ours_short" if short else "ours"]
+
+
 def command_cell(r: dict) -> str:
     return f"`{r['command']}`" + (f" {r['command_note']}" if r.get("command_note") else "")
 
@@ -339,7 +371,7 @@ def t_chapters_all(made: Made) -> str:
     """Every chapter row in one table, one line each (ours condensed)."""
     rows = []
     for r, b, fr in chapter_rows(made, lambda r: True):
-        ours = final_eval_text(fr) if fr else r["ours_short"]
+        ours = row_ours(made, r, fr, short=True)
         rows.append([r["chapter"], r["algorithm"], command_cell(r), b["book_short"], ours])
     return table(["Ch.", "Algorithm", "Command", "Book", "Ours"], rows)
 
@@ -351,7 +383,7 @@ def part_table(keep: Callable[[dict], bool], label: tuple[str, str] | None = ("A
     def make(made: Made) -> str:
         rows = []
         for r, b, fr in chapter_rows(made, keep):
-            text = final_eval_text(fr) + (f"; {r['ours_note']}" if r.get("ours_note") else "") if fr else r["ours"]
+            text = row_ours(made, r, fr, short=False) + (f"; {r['ours_note']}" if fr and r.get("ours_note") else "")
             rows.append([r["chapter"], *([r.get(label[1], r["algorithm"])] if label else []), command_cell(r),
                          b["book"], text, *([r["test"]] if test else [])])
         return table(["Ch.", *([label[0]] if label else []), "Command", book, ours, *(["Test"] if test else [])],
@@ -548,11 +580,18 @@ def t_mcts_ladder(made: Made) -> str:
     return table(["Board", *(f"MCTS-{num(p)}" for p in rungs), "games per pair", "calibration time"], out)
 
 
-def t_alphazero_search(made: Made) -> str:
+def t_alphazero_search(minutes: float) -> Callable[[Made], str]:
     """benchmarks.alphazero_search: per variant, each seed's final anchored Elo and win rates against MCTS-500 and
-    MCTS-1000, then mean ± sd; the runs of the newest invocation."""
+    MCTS-1000, then mean ± sd; the runs of the newest invocation with runs of ``minutes``."""
+    def make(made: Made) -> str:
+        return alphazero_search_table(made, minutes)
+
+    return make
+
+
+def alphazero_search_table(made: Made, minutes: float) -> str:
     name = "alphazero_search.jsonl"
-    rows = load_rows(name)
+    rows = [r for r in load_rows(name) if r["minutes"] == minutes]
     command = rows[-1]["command"]
     rows = [r for r in rows if r["command"] == command and r["date"] == rows[-1]["date"]]
     made.add(name, rows)
@@ -812,7 +851,8 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "peers_pong": t_peers("pong"),
     "mcts_speed": t_mcts_speed,
     "mcts_ladder": t_mcts_ladder,
-    "alphazero_search": t_alphazero_search,
+    "alphazero_search": t_alphazero_search(5),
+    "alphazero_goal_6x6": t_alphazero_search(18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),

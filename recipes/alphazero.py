@@ -78,11 +78,11 @@ CPU = {
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
                    eval_every=20_000, checkpoint_every=20_000, eval_games=20),
-    # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): small enough for a CPU, checked against plain MCTS with as many simulations
+    # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): small enough for a CPU; Gumbel search, judged on the MCTS ladder
     "small-gomoku": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=50_000,
                          min_games=64, sample_reuse=8.0, lr=0.02, games_per_actor=32, opening_moves=8,
                          dirichlet_alpha=0.3, total_frames=30_000, eval_every=10_000, checkpoint_every=10_000,
-                         eval_games=50),
+                         eval_games=50, search="gumbel"),
     "tic-tac-toe": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=20_000,
                         min_games=128, sample_reuse=8.0, lr=0.02, games_per_actor=64, opening_moves=9,
                         dirichlet_alpha=0.5, total_frames=25_000, eval_every=5_000, checkpoint_every=5_000,
@@ -118,7 +118,8 @@ class Config(LearningConfig):
     """puct: the book's search (PUCT, Dirichlet root noise, π = visit counts, τ schedule, tree reuse); gumbel:
     Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
     the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
-    in self-play, evaluation and GTP games"""
+    in self-play, evaluation and GTP games. The small-Gomoku CPU preset (4×4 to 7×7) takes gumbel, which learned
+    far more per wall-clock minute there; the other presets keep the book's puct"""
     max_considered_actions: int = 16
     """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
     full_search_prob: float = 1.0

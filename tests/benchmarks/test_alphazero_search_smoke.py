@@ -29,7 +29,7 @@ def test_two_variants_side_by_side(tmp_path, monkeypatch, capsys):
     rows = alphazero_search.main(["--variants", "puct", "gumbel-caps", "--seeds", "0", "--minutes", "0.3",
                                   "--board-size", "4", "--win-length", "3", "--out", str(out),
                                   *(x for s in tiny for x in ("--set", s))])
-    assert [r["variant"] for r in rows] == ["puct", "gumbel-caps"]
+    assert [r["variant"] for r in rows] == ["puct", "gumbel-caps"] and rows[0]["search"] == "puct"
     assert rows[1]["search"] == "gumbel" and rows[1]["full_search_prob"] == 0.25 and rows[1]["fast_simulations"] == 1
     for r in rows:
         assert r["frames"] > 0 and r["curve"] and r["curve"][-1]["train_s"] <= r["wall_s"]

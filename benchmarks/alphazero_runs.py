@@ -1,0 +1,74 @@
+"""Whole runs of recipes.alphazero as a user starts them, seed by seed: what each final network does against the
+board's yardsticks (perfect play for tic-tac-toe, the MCTS ladder's rungs and anchored Elo for Gomoku), its
+positions and whole wall time. One row per run goes to docs/results/alphazero_gumbel_runs.jsonl, under a label,
+and the AlphaZero page's tables are generated from those rows.
+
+    .venv/bin/python -m benchmarks.alphazero_runs --label "small-Gomoku preset" --seeds 0 1 2 3 4 -- \\
+        --board-size 6 --win-length 4
+    .venv/bin/python -m benchmarks.alphazero_runs --label "gumbel, 8 simulations" --seeds 0 1 2 3 -- \\
+        --board-size 3 --win-length 3 --num-simulations 8 --eval-simulations 8
+
+Everything after ``--`` is the recipe's own command line (without --seed); the runs go one after the other, so
+each has the machine to itself if nothing else runs. Never run in CI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+from pathlib import Path
+
+from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loadavg
+
+OUT = RESULTS / "alphazero_gumbel_runs.jsonl"
+
+
+def row(label: str, recipe_argv: list[str], cfg, s: dict) -> dict:
+    """One run's row from its config and summary."""
+    out = {"label": label, "board": f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}", "seed": cfg.seed,
+           "search": cfg.search, "num_simulations": cfg.num_simulations, "frames": s["frames"],
+           "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
+           "command": " ".join(["python -m recipes.alphazero", *map(shlex.quote, recipe_argv), "--seed <seed>"]),
+           "load": loadavg()}
+    if "vs_minimax" in s:
+        out |= {"vs_minimax": s["vs_minimax"], "value_sign_agreement": s["value_sign_agreement"],
+                "minimax_losses_by_eval": [m["minimax_losses"] for _, m in s["eval_extras_history"]]}
+    if "anchored_elo" in s:
+        out |= {"anchored_elo": s["anchored_elo"], "anchored_elo_se": s["anchored_elo_se"],
+                "ladder_win_rates": {p: v["win_rate"] for p, v in s["vs_mcts_ladder"].items()},
+                "ladder_games": cfg.ladder_games or cfg.eval_games}
+    return out
+
+
+def main(argv: list[str] | None = None) -> list[dict]:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--label", required=True, help="the setting's name in the tables, e.g. 'small-Gomoku preset'")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds, one run each (default 0 1 2)")
+    p.add_argument("--out", default=str(OUT), help=f"JSON lines file the rows are appended to (default {OUT})")
+    p.add_argument("recipe_args", nargs=argparse.REMAINDER, help="after --: the recipe's options, without --seed")
+    args = p.parse_args(argv)
+    recipe_argv = [a for a in args.recipe_args if a != "--"]
+    if any(a == "--seed" or a.startswith("--seed=") for a in recipe_argv):
+        p.error("give seeds with --seeds, not the recipe's --seed")
+    import tyro
+
+    from recipes import alphazero
+    from recipes.common.config import configure_process, from_command_line
+
+    configure_process()
+    rows = []
+    for seed in args.seeds:
+        run_argv = [*recipe_argv, "--seed", str(seed), "--logger", "none", "--quiet",
+                    "--run-dir", str(SCRATCH / "alphazero_runs" / f"{args.label.replace(' ', '_')}-seed{seed}")]
+        parsed = tyro.cli(alphazero.Config, args=run_argv)
+        cfg = from_command_line(alphazero.Config, run_argv, parsed)
+        r = row(args.label, recipe_argv, cfg, alphazero.train(cfg))
+        rows.append(r)
+        print(json.dumps(r), flush=True)
+    append_rows(Path(args.out), rows, command_line("benchmarks.alphazero_runs", argv))
+    return rows
+
+
+if __name__ == "__main__":
+    main()

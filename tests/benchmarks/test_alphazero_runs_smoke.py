@@ -1,0 +1,38 @@
+"""Smoke test of benchmarks/alphazero_runs.py: the recipe's own command line after --, a tiny tic-tac-toe run and a
+tiny 4×4 run with two cheap rungs; each row holds what its board's yardstick says about the final network."""
+
+import json
+
+import pytest
+
+from benchmarks import alphazero_runs
+
+pytest.importorskip("ray")
+
+TINY = ["--num-actors", "1", "--games-per-actor", "4", "--num-simulations", "4", "--num-blocks", "1", "--filters",
+        "8", "--fc", "8", "--batch-size", "16", "--min-games", "4", "--total-frames", "100", "--eval-every", "100",
+        "--checkpoint-every", "100", "--eval-games", "2", "--eval-simulations", "4"]
+
+
+def test_a_seed_given_to_the_recipe_is_refused(tmp_path):
+    with pytest.raises(SystemExit):
+        alphazero_runs.main(["--label", "x", "--out", str(tmp_path / "r.jsonl"), "--", "--seed", "3"])
+
+
+@pytest.mark.slow  # two short recipe runs on a local Ray instance
+def test_rows_carry_each_boards_yardstick(tmp_path, monkeypatch):
+    monkeypatch.setattr(alphazero_runs, "SCRATCH", tmp_path)
+    out = tmp_path / "rows.jsonl"
+    ttt = alphazero_runs.main(["--label", "tiny ttt", "--seeds", "0", "--out", str(out), "--",
+                               "--board-size", "3", "--win-length", "3", *TINY])
+    gomoku = alphazero_runs.main(["--label", "tiny 4x4", "--seeds", "1", "--out", str(out), "--",
+                                  "--board-size", "4", "--win-length", "3", "--ladder", "4", "8",
+                                  "--ladder-calibration-games", "2", *TINY])
+    assert sum(ttt[0]["vs_minimax"].values()) == 36 and len(ttt[0]["minimax_losses_by_eval"]) >= 1
+    g = gomoku[0]
+    assert g["seed"] == 1 and g["board"] == "4x4 k3" and set(g["ladder_win_rates"]) == {"4", "8"}
+    assert g["ladder_games"] == 2 and g["frames"] >= 100 and g["search"] == "gumbel"  # the small-Gomoku preset's
+    saved = [json.loads(line) for line in out.read_text().splitlines()]
+    assert [r["label"] for r in saved] == ["tiny ttt", "tiny 4x4"] and "date" in saved[0]
+    assert saved[1]["command"].startswith("python -m recipes.alphazero --board-size 4") and \
+        saved[1]["command"].endswith("--seed <seed>")
