@@ -30,6 +30,7 @@ import numpy as np
 from modules import mcts
 
 MAX_CONSIDERED, GUMBEL_SCALE, C_VISIT, C_SCALE = 16, 1.0, 50.0, 0.1  # the paper's and mctx's defaults
+NEVER = np.iinfo(np.int64).max // 2  # a phase start no simulation reaches
 
 
 @dataclass
@@ -124,13 +125,21 @@ class _Root:
         m = np.minimum(legal.sum(-1), max_considered)
         rank = np.argsort(np.argsort(-key, axis=-1, kind="stable"), axis=-1)  # 0 = the largest g + logits
         self.kept = legal & (rank < m[:, None])  # phase 0 keeps every considered action
-        self.phases = {b: halving_phases(int(m[b]), int(budget[b])) for b in games}
-        self.phase = dict.fromkeys(games.tolist(), 0)
+        # each game's phases as rows padded to the longest: the simulation each starts at (never, past the last)
+        # and the actions it keeps
+        phases = [halving_phases(int(m[b]), int(budget[b])) for b in games]
+        P = max((len(starts) for starts, _ in phases), default=1)
+        self.starts = np.full((tree.num_games, P), NEVER, np.int64)
+        self.keeps = np.zeros((tree.num_games, P), np.int64)
+        for b, (starts, kept) in zip(games, phases):
+            self.starts[b, :len(starts)], self.keeps[b, :len(kept)] = starts, kept
+        self.phase = np.zeros(tree.num_games, np.int64)
 
     def round_limit(self, games: np.ndarray, done: np.ndarray) -> int:
         """Descents until the first of ``games`` reaches a new phase: its halving needs the values of the last."""
-        ahead = [starts[starts > i] for i, (starts, _) in zip(done, (self.phases[b] for b in games))]
-        return int(min((a[0] - i for a, i in zip(ahead, done) if len(a)), default=1 << 30))
+        starts = self.starts[games]
+        ahead = np.where(starts > done[:, None], starts, NEVER).min(-1, initial=NEVER)
+        return int((ahead - done).min(initial=NEVER))
 
     def scores(self, tree: mcts.Tree, games: np.ndarray, pending=0) -> np.ndarray:
         """g + logits + σ(q̂) of the root actions of ``games``; ``pending`` visits (their virtual loss) are taken out
@@ -142,15 +151,15 @@ class _Root:
 
     def _halve(self, tree: mcts.Tree, games: np.ndarray, simulation: np.ndarray, pending) -> None:
         """Starts the phase each game's simulation has reached: its kept actions shrink to the best scored."""
-        for j, (b, i) in enumerate(zip(games, simulation)):
-            starts, kept = self.phases[b]
-            phase = int(np.searchsorted(starts, i, side="right")) - 1
-            if phase > self.phase[b]:
-                self.phase[b] = phase
-                s = np.where(self.kept[b], self.scores(tree, games[j:j + 1], pending[j:j + 1])[0], -np.inf)
-                best = np.argsort(-s, kind="stable")[:kept[phase]]
-                self.kept[b] = False
-                self.kept[b, best] = True
+        phase = (self.starts[games] <= simulation[:, None]).sum(-1) - 1
+        new = phase > self.phase[games]
+        if not new.any():
+            return
+        j, b = np.flatnonzero(new), games[new]
+        self.phase[b] = phase[j]
+        s = np.where(self.kept[b], self.scores(tree, b, pending[j]), -np.inf)
+        rank = np.argsort(np.argsort(-s, axis=-1, kind="stable"), axis=-1)  # 0 = the best scored
+        self.kept[b] = self.kept[b] & (rank < self.keeps[b, phase[j]][:, None])
 
     def __call__(self, tree: mcts.Tree, games: np.ndarray, simulation: np.ndarray, pending) -> np.ndarray:
         self._halve(tree, games, simulation, pending)
