@@ -9,7 +9,13 @@ and the AlphaZero page's tables are generated from those rows.
         --board-size 3 --win-length 3 --num-simulations 8 --eval-simulations 8
 
 Everything after ``--`` is the recipe's own command line (without --seed); the runs go one after the other, so
-each has the machine to itself if nothing else runs. Never run in CI.
+each has the machine to itself if nothing else runs. A run made otherwise, e.g. in sittings with --time-limit-min
+and --resume, gives its row once it has finished:
+
+    .venv/bin/python -m benchmarks.alphazero_runs --label "8×8, Gumbel, 3 hours" --from-run runs/az8 -- \
+        --board-size 8 --win-length 5 --search gumbel --total-frames 1000000000 --time-limit-min 180
+
+(after ``--``: the command that started it, recorded as the row's command). Never run in CI.
 """
 
 from __future__ import annotations
@@ -24,13 +30,12 @@ from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loada
 OUT = RESULTS / "alphazero_gumbel_runs.jsonl"
 
 
-def row(label: str, recipe_argv: list[str], cfg, s: dict) -> dict:
+def row(label: str, command: str, cfg, s: dict) -> dict:
     """One run's row from its config and summary."""
     out = {"label": label, "board": f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}", "seed": cfg.seed,
            "search": cfg.search, "num_simulations": cfg.num_simulations, "frames": s["frames"],
            "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
-           "command": " ".join(["python -m recipes.alphazero", *map(shlex.quote, recipe_argv), "--seed <seed>"]),
-           "load": loadavg()}
+           "command": command, "load": loadavg()}
     if "vs_minimax" in s:
         out |= {"vs_minimax": s["vs_minimax"], "value_sign_agreement": s["value_sign_agreement"],
                 "minimax_losses_by_eval": [m["minimax_losses"] for _, m in s["eval_extras_history"]]}
@@ -46,16 +51,28 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--label", required=True, help="the setting's name in the tables, e.g. 'small-Gomoku preset'")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2], help="seeds, one run each (default 0 1 2)")
     p.add_argument("--out", default=str(OUT), help=f"JSON lines file the rows are appended to (default {OUT})")
+    p.add_argument("--from-run", metavar="RUN_DIR", help="no run: the row of this finished run directory (its "
+                   "config.json and summary.json); after --, the command that started it")
     p.add_argument("recipe_args", nargs=argparse.REMAINDER, help="after --: the recipe's options, without --seed")
     args = p.parse_args(argv)
     recipe_argv = [a for a in args.recipe_args if a != "--"]
-    if any(a == "--seed" or a.startswith("--seed=") for a in recipe_argv):
-        p.error("give seeds with --seeds, not the recipe's --seed")
+    command = " ".join(["python -m recipes.alphazero", *map(shlex.quote, recipe_argv)])
     import tyro
 
     from recipes import alphazero
-    from recipes.common.config import configure_process, from_command_line
+    from recipes.common.config import configure_process, from_command_line, saved_options
 
+    if args.from_run:
+        summary = Path(args.from_run) / "summary.json"
+        if not summary.is_file():
+            p.error(f"--from-run {args.from_run}: no summary.json (has the run finished?)")
+        cfg = alphazero.Config(**saved_options(alphazero.Config, args.from_run))
+        rows = [row(args.label, command, cfg, json.loads(summary.read_text()))]
+        print(json.dumps(rows[0]), flush=True)
+        append_rows(Path(args.out), rows, command_line("benchmarks.alphazero_runs", argv))
+        return rows
+    if any(a == "--seed" or a.startswith("--seed=") for a in recipe_argv):
+        p.error("give seeds with --seeds, not the recipe's --seed")
     configure_process()
     rows = []
     for seed in args.seeds:
@@ -63,7 +80,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     "--run-dir", str(SCRATCH / "alphazero_runs" / f"{args.label.replace(' ', '_')}-seed{seed}")]
         parsed = tyro.cli(alphazero.Config, args=run_argv)
         cfg = from_command_line(alphazero.Config, run_argv, parsed)
-        r = row(args.label, recipe_argv, cfg, alphazero.train(cfg))
+        r = row(args.label, command + " --seed <seed>", cfg, alphazero.train(cfg))
         rows.append(r)
         print(json.dumps(r), flush=True)
     append_rows(Path(args.out), rows, command_line("benchmarks.alphazero_runs", argv))

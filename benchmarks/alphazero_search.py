@@ -10,7 +10,8 @@ Variants (each the recipe's defaults for the board, i.e. the CPU preset, plus):
   gumbel       --search gumbel
   puct-caps    --full-search-prob 0.25 (playout caps; the fast moves get a quarter of the simulations)
   gumbel-caps  --search gumbel --full-search-prob 0.25
-``--set option=value`` adds the same option to every variant (e.g. --set num_simulations=16).
+``--set option=value`` adds the same option to every variant (e.g. --set num_simulations=16; a tuple with commas:
+--set lr_milestones=20000,).
 
 Each run stops at ``--minutes`` of whole wall time (``--time-limit-min``: self-play, learner and evaluations), with
 an evaluation at the end; the runs go one after the other, variants alternating within each seed, so a change in
@@ -39,21 +40,25 @@ VARIANTS = {
 }
 
 
+def parse_value(value: str):
+    """An int, a float or a word, as the command line would read it."""
+    for cast in (int, float):
+        try:
+            return cast(value)
+        except ValueError:
+            continue
+    return value
+
+
 def parse_sets(items: list[str]) -> dict:
-    """--set k=v pairs into options (ints, floats and words as the command line would read them)."""
+    """--set k=v pairs into options; a value with commas is a tuple (lr_milestones=20000,25000 or 20000,)."""
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
             raise SystemExit(f"error: --set wants option=value, got {item!r}")
-        for cast in (int, float):
-            try:
-                out[key.replace("-", "_")] = cast(value)
-                break
-            except ValueError:
-                continue
-        else:
-            out[key.replace("-", "_")] = value
+        out[key.replace("-", "_")] = tuple(parse_value(v) for v in value.split(",") if v) if "," in value else \
+            parse_value(value)
     return out
 
 
@@ -86,7 +91,8 @@ def run_variant(name: str, seed: int, minutes: float, board: tuple[int, int], ex
                       "anchored_elo": extras.get("anchored_elo"),
                       **{k: v for k, v in extras.items() if k.startswith("win_rate_vs_mcts")}})
     last = s["eval_extras_history"][-1][1]
-    return {"variant": name, "board": f"{board[0]}x{board[0]} k{board[1]}", "seed": seed, "minutes": minutes,
+    return {"variant": name, "sets": extra, "board": f"{board[0]}x{board[0]} k{board[1]}", "seed": seed,
+            "minutes": minutes,
             "options": {k: v for k, v in options.items() if k not in ("run_dir", "logger", "quiet")},
             "search": cfg.search, "num_simulations": cfg.num_simulations, "full_search_prob": cfg.full_search_prob,
             "fast_simulations": cfg.fast_simulations, "frames": s["frames"], "games": s["games"],

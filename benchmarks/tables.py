@@ -582,22 +582,30 @@ def t_mcts_ladder(made: Made) -> str:
 
 def t_alphazero_search(minutes: float) -> Callable[[Made], str]:
     """benchmarks.alphazero_search: per variant, each seed's final anchored Elo and win rates against MCTS-500 and
-    MCTS-1000, then mean ± sd; the runs of the newest invocation with runs of ``minutes``."""
+    MCTS-1000, then mean ± sd; of runs of ``minutes``, each variant's from the newest invocation that ran it."""
     def make(made: Made) -> str:
         return alphazero_search_table(made, minutes)
 
     return make
 
 
+def setting(r: dict) -> str:
+    """A benchmarks.alphazero_search row's variant with the options its --set added (ladder games aside)."""
+    sets = {k: v for k, v in r.get("sets", {}).items() if k not in ("ladder_games", "eval_games")}
+    extra = ", ".join(f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
+                      for k, v in sets.items())
+    return r["variant"] + (f"`, `{extra}" if extra else "")
+
+
 def alphazero_search_table(made: Made, minutes: float) -> str:
     name = "alphazero_search.jsonl"
     rows = [r for r in load_rows(name) if r["minutes"] == minutes]
-    command = rows[-1]["command"]
-    rows = [r for r in rows if r["command"] == command and r["date"] == rows[-1]["date"]]
+    newest = {setting(r): (r["command"], r["date"]) for r in rows}  # file order: the last invocation wins
+    rows = [r for r in rows if (r["command"], r["date"]) == newest[setting(r)]]
     made.add(name, rows)
     out = []
-    for v in dict.fromkeys(r["variant"] for r in rows):
-        rs = sorted((r for r in rows if r["variant"] == v), key=lambda r: r["seed"])
+    for v in dict.fromkeys(setting(r) for r in rows):
+        rs = sorted((r for r in rows if setting(r) == v), key=lambda r: r["seed"])
         for r in rs:
             w = r["final_win_rates"]
             out.append([f"`{v}`", r["seed"], num(r["final_anchored_elo"]), f"{num(100 * w['win_rate_vs_mcts500'])}%",

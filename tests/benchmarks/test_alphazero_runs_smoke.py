@@ -14,9 +14,12 @@ TINY = ["--num-actors", "1", "--games-per-actor", "4", "--num-simulations", "4",
         "--checkpoint-every", "100", "--eval-games", "2", "--eval-simulations", "4"]
 
 
-def test_a_seed_given_to_the_recipe_is_refused(tmp_path):
+def test_a_seed_given_to_the_recipe_and_an_unfinished_run_are_refused(tmp_path):
     with pytest.raises(SystemExit):
         alphazero_runs.main(["--label", "x", "--out", str(tmp_path / "r.jsonl"), "--", "--seed", "3"])
+    with pytest.raises(SystemExit):
+        alphazero_runs.main(["--label", "x", "--out", str(tmp_path / "r.jsonl"), "--from-run", str(tmp_path)])
+    assert not (tmp_path / "r.jsonl").exists()
 
 
 @pytest.mark.slow  # two short recipe runs on a local Ray instance
@@ -36,3 +39,8 @@ def test_rows_carry_each_boards_yardstick(tmp_path, monkeypatch):
     assert [r["label"] for r in saved] == ["tiny ttt", "tiny 4x4"] and "date" in saved[0]
     assert saved[1]["command"].startswith("python -m recipes.alphazero --board-size 4") and \
         saved[1]["command"].endswith("--seed <seed>")
+    # a finished run's row from its directory: the same as the row written when it ran
+    again = alphazero_runs.main(["--label", "tiny 4x4", "--out", str(out), "--from-run",
+                                 str(tmp_path / "alphazero_runs" / "tiny_4x4-seed1"), "--", "--board-size", "4"])
+    assert {k: v for k, v in again[0].items() if k not in ("command", "load", "date")} == \
+        {k: v for k, v in g.items() if k not in ("command", "load", "date")}

@@ -13,6 +13,8 @@ pytest.importorskip("ray")
 def test_options_parse_and_elo_at_a_training_time():
     assert alphazero_search.parse_sets(["num_simulations=16", "lr=0.01", "search=gumbel"]) == {
         "num_simulations": 16, "lr": 0.01, "search": "gumbel"}
+    assert alphazero_search.parse_sets(["lr_milestones=20000,", "ladder=500,1000"]) == {
+        "lr_milestones": (20000,), "ladder": (500, 1000)}
     curve = [{"train_s": 10.0, "anchored_elo": -300.0}, {"train_s": 20.0, "anchored_elo": -100.0}]
     assert alphazero_search.elo_at(curve, 5.0) is None
     assert alphazero_search.elo_at(curve, 15.0) == -300.0 and alphazero_search.elo_at(curve, 25.0) == -100.0
