@@ -611,6 +611,8 @@ def alphazero_search_table(made: Made, minutes: float) -> str:
             out.append([f"`{v}`", r["seed"], num(r["final_anchored_elo"]), f"{num(100 * w['win_rate_vs_mcts500'])}%",
                         f"{num(100 * w['win_rate_vs_mcts1000'])}%", kilo(r["frames"]), num(r["games"]),
                         f"{r['wall_s'] / 60:.1f} min", f"{r['eval_s'] / 60:.1f} min"])
+        if len(rs) < 2:
+            continue  # one seed: no mean to give
         elo = mean_sd([r["final_anchored_elo"] for r in rs])
         out.append([f"**`{v}`, mean ± sd**", f"{len(rs)} seeds", f"**{elo}**",
                     f"{mean_sd([100 * r['final_win_rates']['win_rate_vs_mcts500'] for r in rs])}%",
