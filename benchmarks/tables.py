@@ -580,11 +580,12 @@ def t_mcts_ladder(made: Made) -> str:
     return table(["Board", *(f"MCTS-{num(p)}" for p in rungs), "games per pair", "calibration time"], out)
 
 
-def t_alphazero_search(minutes: float) -> Callable[[Made], str]:
+def t_alphazero_search(minutes: float, ran: str | None = None) -> Callable[[Made], str]:
     """benchmarks.alphazero_search: per variant, each seed's final anchored Elo and win rates against MCTS-500 and
-    MCTS-1000, then mean ± sd; of runs of ``minutes``, each variant's from the newest invocation that ran it."""
+    MCTS-1000, then mean ± sd; of runs of ``minutes``, the newest invocation that ran variant ``ran`` (side by side
+    in one invocation), or (None) each setting's newest invocation."""
     def make(made: Made) -> str:
-        return alphazero_search_table(made, minutes)
+        return alphazero_search_table(made, minutes, ran)
 
     return make
 
@@ -597,11 +598,15 @@ def setting(r: dict) -> str:
     return r["variant"] + (f"`, `{extra}" if extra else "")
 
 
-def alphazero_search_table(made: Made, minutes: float) -> str:
+def alphazero_search_table(made: Made, minutes: float, ran: str | None) -> str:
     name = "alphazero_search.jsonl"
     rows = [r for r in load_rows(name) if r["minutes"] == minutes]
-    newest = {setting(r): (r["command"], r["date"]) for r in rows}  # file order: the last invocation wins
-    rows = [r for r in rows if (r["command"], r["date"]) == newest[setting(r)]]
+    if ran is not None:  # file order: the last invocation wins
+        invocation = [(r["command"], r["date"]) for r in rows if r["variant"] == ran][-1]
+        rows = [r for r in rows if (r["command"], r["date"]) == invocation]
+    else:
+        newest = {setting(r): (r["command"], r["date"]) for r in rows}
+        rows = [r for r in rows if (r["command"], r["date"]) == newest[setting(r)]]
     made.add(name, rows)
     out = []
     for v in dict.fromkeys(setting(r) for r in rows):
@@ -861,7 +866,8 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "peers_pong": t_peers("pong"),
     "mcts_speed": t_mcts_speed,
     "mcts_ladder": t_mcts_ladder,
-    "alphazero_search": t_alphazero_search(5),
+    "alphazero_search": t_alphazero_search(5, ran="puct"),
+    "alphazero_search_caps": t_alphazero_search(5, ran="gumbel-caps"),
     "alphazero_goal_6x6": t_alphazero_search(18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
     "distributed_scaling": t_distributed_scaling(),
