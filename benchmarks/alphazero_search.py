@@ -29,7 +29,7 @@ import json
 import statistics
 from pathlib import Path
 
-from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loadavg, mean_sd
+from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loadavg, mean_sd, parse_value
 
 OUT = RESULTS / "alphazero_search.jsonl"
 VARIANTS = {
@@ -38,16 +38,6 @@ VARIANTS = {
     "puct-caps": {"full_search_prob": 0.25},
     "gumbel-caps": {"search": "gumbel", "full_search_prob": 0.25},
 }
-
-
-def parse_value(value: str):
-    """An int, a float or a word, as the command line would read it."""
-    for cast in (int, float):
-        try:
-            return cast(value)
-        except ValueError:
-            continue
-    return value
 
 
 def parse_sets(items: list[str]) -> dict:

@@ -30,6 +30,16 @@ def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def parse_value(text: str):
+    """A command-line option's value: an int, a float, true/false/none, or the word as it is."""
+    for cast in (int, float):
+        try:
+            return cast(text)
+        except ValueError:
+            pass
+    return {"true": True, "false": False, "none": None}.get(text.lower(), text)
+
+
 def loadavg() -> str:
     """The 1, 5 and 15 minute load averages (other jobs share this machine's cores)."""
     try:

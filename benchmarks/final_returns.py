@@ -23,7 +23,7 @@ import statistics
 import time
 from pathlib import Path
 
-from benchmarks.common import RESULTS, SCRATCH, append_rows, loadavg, log
+from benchmarks.common import RESULTS, SCRATCH, append_rows, loadavg, log, parse_value
 from recipes.common.solved import threshold  # the return at which a task counts as solved
 
 OUT = RESULTS / "final_returns"
@@ -36,15 +36,6 @@ TASKS = [("linear_q", "CartPole-v1"), ("linear_mc", "CartPole-v1"),
          ("reinforce", "CartPole-v1"), ("reinforce_baseline", "CartPole-v1"), ("actor_critic", "CartPole-v1"),
          ("ppo", "CartPole-v1"), ("actor_critic_continuous", "InvertedPendulum-v5"), ("distributed_ppo", "CartPole-v1"),
          ("ppo", "InvertedPendulum-v5")]
-
-
-def parse_value(text: str):
-    for cast in (int, float):
-        try:
-            return cast(text)
-        except ValueError:
-            pass
-    return {"true": True, "false": False, "none": None}.get(text.lower(), text)
 
 
 def result_file(recipe: str, env: str, tag: str | None) -> Path:
