@@ -1,7 +1,8 @@
 """Whole runs of recipes.alphazero as a user starts them, seed by seed: what each final network does against the
-board's yardsticks (perfect play for tic-tac-toe, the MCTS ladder's rungs and anchored Elo for Gomoku), its
-positions and whole wall time. One row per run goes to docs/results/alphazero_gumbel_runs.jsonl, under a label,
-and the AlphaZero page's tables are generated from those rows.
+board's yardsticks (perfect play for tic-tac-toe, the MCTS ladder's rungs and anchored Elo for Gomoku, GNU Go's
+levels for Go; with --vs-initial also the untrained network of its sizes), its positions and whole wall time. One
+row per run goes to docs/results/alphazero_gumbel_runs.jsonl, under a label, and the AlphaZero page's tables are
+generated from those rows.
 
     .venv/bin/python -m benchmarks.alphazero_runs --label "small-Gomoku preset" --seeds 0 1 2 3 4 -- \\
         --board-size 6 --win-length 4
@@ -32,7 +33,9 @@ OUT = RESULTS / "alphazero_gumbel_runs.jsonl"
 
 def row(label: str, command: str, cfg, s: dict) -> dict:
     """One run's row from its config and summary."""
-    out = {"label": label, "board": f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}", "seed": cfg.seed,
+    board = f"go {cfg.board_size}x{cfg.board_size}" if cfg.env == "go" else \
+        f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}"
+    out = {"label": label, "board": board, "seed": cfg.seed,
            "search": cfg.search, "num_simulations": cfg.num_simulations, "frames": s["frames"],
            "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
            "command": command, "load": loadavg()}
@@ -43,6 +46,12 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
         out |= {"anchored_elo": s["anchored_elo"], "anchored_elo_se": s["anchored_elo_se"],
                 "ladder_win_rates": {p: v["win_rate"] for p, v in s["vs_mcts_ladder"].items()},
                 "ladder_games": cfg.ladder_games or cfg.eval_games}
+    levels = sorted((k.removeprefix("final_eval_win_rate_vs_gnugo_level") for k in s
+                     if k.startswith("final_eval_win_rate_vs_gnugo_level")), key=int)
+    if levels:  # Go: the final evaluation's games against GNU Go, level by level
+        out |= {"gnugo_win_rates": {lv: s[f"final_eval_win_rate_vs_gnugo_level{lv}"] for lv in levels},
+                "gnugo_games": cfg.gnugo_games, "gnugo_forfeits": s.get("final_eval_gnugo_forfeits", 0),
+                "gnugo_disputed": s.get("final_eval_gnugo_disputed", 0)}
     return out
 
 
@@ -53,6 +62,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
     p.add_argument("--out", default=str(OUT), help=f"JSON lines file the rows are appended to (default {OUT})")
     p.add_argument("--from-run", metavar="RUN_DIR", help="no run: the row of this finished run directory (its "
                    "config.json and summary.json); after --, the command that started it")
+    p.add_argument("--vs-initial", type=int, default=0, metavar="GAMES",
+                   help="also play each final network against the untrained one of its sizes, GAMES games with the "
+                   "run's search (recipes.alphazero.vs_initial; 0: not, the default)")
     p.add_argument("recipe_args", nargs=argparse.REMAINDER, help="after --: the recipe's options, without --seed")
     args = p.parse_args(argv)
     recipe_argv = [a for a in args.recipe_args if a != "--"]
@@ -68,6 +80,9 @@ def main(argv: list[str] | None = None) -> list[dict]:
             p.error(f"--from-run {args.from_run}: no summary.json (has the run finished?)")
         cfg = alphazero.Config(**saved_options(alphazero.Config, args.from_run))
         rows = [row(args.label, command, cfg, json.loads(summary.read_text()))]
+        if args.vs_initial:
+            configure_process()
+            rows[0]["vs_initial"] = alphazero.vs_initial(args.from_run, args.vs_initial)
         print(json.dumps(rows[0]), flush=True)
         append_rows(Path(args.out), rows, command_line("benchmarks.alphazero_runs", argv))
         return rows
@@ -81,6 +96,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
         parsed = tyro.cli(alphazero.Config, args=run_argv)
         cfg = from_command_line(alphazero.Config, run_argv, parsed)
         r = row(args.label, command + " --seed <seed>", cfg, alphazero.train(cfg))
+        if args.vs_initial:
+            r["vs_initial"] = alphazero.vs_initial(cfg.run_dir, args.vs_initial)
         rows.append(r)
         print(json.dumps(r), flush=True)
     append_rows(Path(args.out), rows, command_line("benchmarks.alphazero_runs", argv))

@@ -634,8 +634,9 @@ def span(xs: list[float]) -> str:
 
 
 def t_alphazero_gumbel_runs(made: Made) -> str:
-    """Default-sized runs with --search gumbel, one row per setting: tic-tac-toe's games lost to perfect play (of 36)
-    and 6×6's anchored Elo and MCTS-500/1000 win rates (50 games), seed by seed."""
+    """Runs with --search gumbel, one row per setting: tic-tac-toe's games lost to perfect play (of 36), Gomoku's
+    anchored Elo and MCTS-500/1000 win rates, Go's games won against GNU Go (and the untrained network), seed by
+    seed."""
     name = "alphazero_gumbel_runs.jsonl"
     rows = load_rows(name)
     made.add(name, rows)
@@ -644,12 +645,25 @@ def t_alphazero_gumbel_runs(made: Made) -> str:
         rs = sorted((r for r in rows if r["label"] == label), key=lambda r: r["seed"])
         if "vs_minimax" in rs[0]:
             result = "lost " + " / ".join(str(r["vs_minimax"]["losses"]) for r in rs) + " of 36 to perfect play"
+        elif "gnugo_win_rates" in rs[0]:
+            result = "; ".join(gnugo_text(r) for r in rs)
         else:
             result = "; ".join(f"{r['anchored_elo']:+.0f} Elo, {num(100 * r['ladder_win_rates']['500'])}% / "
                                f"{num(100 * r['ladder_win_rates']['1000'])}% vs MCTS-500 / 1000" for r in rs)
-        out.append([rs[0]["board"].replace("x", "×").replace(" k", ", k "), label, seed_span([r["seed"] for r in rs]),
+        board = rs[0]["board"].replace("x", "×").replace(" k", ", k ").replace("go ", "Go ")
+        out.append([board, label, seed_span([r["seed"] for r in rs]),
                     result, span([r["wall_s"] / 60 for r in rs]) + " min"])
     return table(["Board", "Setting", "Seeds", "Final network, seed by seed", "wall"], out)
+
+
+def gnugo_text(r: dict) -> str:
+    """A Go run's final network: won w of n games against GNU Go at each level, and against θ₀ if it played it."""
+    n = r["gnugo_games"]
+    out = ", ".join(f"{round(v * n)} of {n} against GNU Go level {lv}" for lv, v in r["gnugo_win_rates"].items())
+    if "vs_initial" in r:
+        vi = r["vs_initial"]
+        out += f", {num(100 * vi['final vs initial'], 1)}% of {vi['games']} against the untrained network"
+    return "won " + out
 
 
 def t_distributed_scaling(frames: int | None = None) -> Callable[[Made], str]:

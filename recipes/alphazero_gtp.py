@@ -9,8 +9,9 @@ It reads GTP commands on stdin and writes only GTP responses on stdout (logs go 
 protocol_version, name, version, known_command, list_commands, boardsize, clear_board, komi, play, genmove, undo,
 showboard, final_score, quit. A malformed or illegal command is answered "? reason" and the engine goes on.
 
-genmove runs --num-simulations simulations of PUCT search (modules/mcts.py, the book's constants) and plays the
-most visited move. The engine passes when the opponent has just passed and it leads on the area count, or when
+genmove runs --num-simulations simulations of the search the network was trained with (--search auto: PUCT,
+modules/mcts.py with the book's constants, playing the most visited move; or Gumbel, modules/gumbel.py, playing
+Sequential Halving's best). The engine passes when the opponent has just passed and it leads on the area count, or when
 nothing else is legal; without a network it never chooses a pass otherwise (a uniform search cannot judge one).
 With a network it resigns when the search's value drops below --resign-threshold after move 20.
 """
@@ -54,6 +55,9 @@ class Config:
     """play games out to a settled board, as recipes.alphazero --settle (its Go CPU preset): never fill an own
     eye, pass only when nothing else is left or when the pass wins right after the opponent's (auto: as the
     --checkpoint run directory's config.json says; off for other checkpoints and without one)"""
+    search: Literal["auto", "puct", "gumbel"] = "auto"
+    """the search of genmove: puct (the book's) or gumbel (recipes.alphazero --search gumbel); auto: as the
+    --checkpoint run directory's config.json says, puct for other checkpoints and without one"""
     seed: int = 0
     """random seed (breaks ties between equally visited moves)"""
     device: str = "cpu"
@@ -80,15 +84,16 @@ def load_network(checkpoint: str, board_size: int, device: str = "cpu"):
         raise ConfigError("checkpoint", checkpoint, str(e)) from None
 
 
-def trained_with_settle(checkpoint: str) -> bool:
-    """Whether ``checkpoint`` is a recipes.alphazero run directory whose search settled its games (--settle)."""
+def trained_with(checkpoint: str, option: str, default):
+    """The value of ``option`` (e.g. settle, search) in the config.json of ``checkpoint`` if it is a
+    recipes.alphazero run directory; ``default`` for other checkpoints, unreadable configs and runs without it."""
     config = Path(checkpoint) / "config.json" if checkpoint and not checkpoint.startswith("book:") else None
     if config is None or not config.is_file():
-        return False
+        return default
     try:
-        return bool(json.loads(config.read_text()).get("settle", False))
+        return json.loads(config.read_text()).get(option, default)
     except (OSError, ValueError):
-        return False
+        return default
 
 
 def serve(cfg: Config, stdin=None, stdout=None) -> None:
@@ -103,11 +108,14 @@ def serve(cfg: Config, stdin=None, stdout=None) -> None:
 
         evaluate, has_network = network_evaluator(load_network(cfg.checkpoint, cfg.board_size, cfg.device),
                                                   cfg.device), True
-    settle = cfg.settle == "on" or (cfg.settle == "auto" and trained_with_settle(cfg.checkpoint))
+    settle = cfg.settle == "on" or (cfg.settle == "auto" and bool(trained_with(cfg.checkpoint, "settle", False)))
+    search = trained_with(cfg.checkpoint, "search", "puct") if cfg.search == "auto" else cfg.search
+    print(f"alphazero_gtp: {search} search, {cfg.num_simulations} simulations, settle {'on' if settle else 'off'}",
+          file=sys.stderr)
     engine = GTPEngine(evaluate, cfg.num_simulations, board_size=cfg.board_size, komi=cfg.komi, ko=cfg.ko,
                        leaves_per_round=cfg.leaves_per_round, has_network=has_network,
                        resign_threshold=cfg.resign_threshold, seed=cfg.seed, pass_after=cfg.pass_after,
-                       settle=settle)
+                       settle=settle, search=search)
     stdin = sys.stdin if stdin is None else stdin
     stdout = GTP_OUT if stdout is None else stdout
     for line in stdin:

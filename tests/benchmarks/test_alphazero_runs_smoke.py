@@ -44,3 +44,19 @@ def test_rows_carry_each_boards_yardstick(tmp_path, monkeypatch):
                                  str(tmp_path / "alphazero_runs" / "tiny_4x4-seed1"), "--", "--board-size", "4"])
     assert {k: v for k, v in again[0].items() if k not in ("command", "load", "date")} == \
         {k: v for k, v in g.items() if k not in ("command", "load", "date")}
+
+
+def test_a_go_runs_row_has_gnugos_levels_and_the_table_counts_games_won():
+    from benchmarks import tables
+    from recipes import alphazero
+
+    cfg = alphazero.Config(env="go", search="gumbel", gnugo_level=(10, 1), gnugo_games=4)
+    summary = {"frames": 1000, "wall_time_s": 60.0, "final_eval_win_rate_vs_random": 1.0,
+               "final_eval_win_rate_vs_gnugo_level10": 0.0, "final_eval_win_rate_vs_gnugo_level1": 0.25,
+               "final_eval_gnugo_forfeits": 0, "final_eval_gnugo_disputed": 1}
+    r = alphazero_runs.row("go", "python -m recipes.alphazero --env go", cfg, summary)
+    assert r["board"] == "go 9x9" and list(r["gnugo_win_rates"].items()) == [("1", 0.25), ("10", 0.0)]
+    assert r["gnugo_games"] == 4 and r["gnugo_disputed"] == 1 and "anchored_elo" not in r
+    r["vs_initial"] = {"final vs initial": 0.9375, "games": 64}
+    assert tables.gnugo_text(r) == ("won 1 of 4 against GNU Go level 1, 0 of 4 against GNU Go level 10, "
+                                    "93.8% of 64 against the untrained network")

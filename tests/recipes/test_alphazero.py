@@ -103,13 +103,17 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
                                          eval_games=2, gnugo_level=(1, 3), gnugo_games=2, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "go")))
     assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
-    out = io.StringIO()
-    assert alphazero_gtp.trained_with_settle(str(tmp_path / "go"))  # the CPU preset's: the engine follows it
-    assert not alphazero_gtp.trained_with_settle("") and not alphazero_gtp.trained_with_settle("book:x.ckpt")
-    cfg = alphazero_gtp.Config(checkpoint=str(tmp_path / "go"), num_simulations=8)
-    alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\nquit\n"), stdout=out)
-    reply = out.getvalue().split("\n")[0]
-    assert reply.startswith("= ") and reply[2:].strip().upper() not in ("", "RESIGN")
+    run = str(tmp_path / "go")
+    assert alphazero_gtp.trained_with(run, "settle", False)  # the CPU preset's: the engine follows it
+    assert alphazero_gtp.trained_with(run, "search", "gumbel") == "puct"  # the Go preset's search, recorded
+    assert not alphazero_gtp.trained_with("", "settle", False) and \
+        alphazero_gtp.trained_with("book:x.ckpt", "search", "puct") == "puct"
+    for search in ("auto", "gumbel"):  # the run's own search (puct), and Gumbel's through GTP
+        out = io.StringIO()
+        cfg = alphazero_gtp.Config(checkpoint=run, num_simulations=8, search=search)
+        alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\ngenmove w\nquit\n"), stdout=out)
+        replies = [r for r in out.getvalue().split("\n") if r.startswith("=")]
+        assert len(replies) == 2 and all(r[2:].strip().upper() not in ("", "RESIGN") for r in replies), replies
     if gnugo_path() is None:
         pytest.skip("GNU Go is not installed: scripts/setup.sh installs it as root (apt-get install -y gnugo)")
     assert {"final_eval_win_rate_vs_gnugo_level1", "final_eval_elo_vs_gnugo_level3"} <= set(s)
