@@ -662,7 +662,7 @@ def gnugo_text(r: dict) -> str:
     out = ", ".join(f"{round(v * n)} of {n} against GNU Go level {lv}" for lv, v in r["gnugo_win_rates"].items())
     if "vs_initial" in r:
         vi = r["vs_initial"]
-        out += f", {num(100 * vi['final vs initial'], 1)}% of {vi['games']} against the untrained network"
+        out += f", {vi['final vs initial'] * vi['games']:g} of {vi['games']} against the untrained network"  # ½: draw
     return "won " + out
 
 

@@ -59,4 +59,4 @@ def test_a_go_runs_row_has_gnugos_levels_and_the_table_counts_games_won():
     assert r["gnugo_games"] == 4 and r["gnugo_disputed"] == 1 and "anchored_elo" not in r
     r["vs_initial"] = {"final vs initial": 0.9375, "games": 64}
     assert tables.gnugo_text(r) == ("won 1 of 4 against GNU Go level 1, 0 of 4 against GNU Go level 10, "
-                                    "93.8% of 64 against the untrained network")
+                                    "60 of 64 against the untrained network")

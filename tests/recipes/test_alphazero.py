@@ -112,8 +112,8 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
         out = io.StringIO()
         cfg = alphazero_gtp.Config(checkpoint=run, num_simulations=8, search=search)
         alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\ngenmove w\nquit\n"), stdout=out)
-        replies = [r for r in out.getvalue().split("\n") if r.startswith("=")]
-        assert len(replies) == 2 and all(r[2:].strip().upper() not in ("", "RESIGN") for r in replies), replies
+        replies = [r for r in out.getvalue().split("\n") if r.startswith("=")]  # two moves, then quit's "="
+        assert len(replies) == 3 and all(r[2:].strip().upper() not in ("", "RESIGN") for r in replies[:2]), replies
     if gnugo_path() is None:
         pytest.skip("GNU Go is not installed: scripts/setup.sh installs it as root (apt-get install -y gnugo)")
     assert {"final_eval_win_rate_vs_gnugo_level1", "final_eval_elo_vs_gnugo_level3"} <= set(s)
