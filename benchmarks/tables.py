@@ -580,10 +580,10 @@ def t_mcts_ladder(made: Made) -> str:
     return table(["Board", *(f"MCTS-{num(p)}" for p in rungs), "games per pair", "calibration time"], out)
 
 
-def t_alphazero_search(minutes: float, ran: str | None = None) -> Callable[[Made], str]:
+def t_alphazero_search(*minutes: float, ran: str | None = None) -> Callable[[Made], str]:
     """benchmarks.alphazero_search: per variant, each seed's final anchored Elo and win rates against MCTS-500 and
-    MCTS-1000, then mean ± sd; of runs of ``minutes``, the newest invocation that ran variant ``ran`` (side by side
-    in one invocation), or (None) each setting's newest invocation."""
+    MCTS-1000, then mean ± sd; of runs of any of ``minutes``, the newest invocation that ran variant ``ran`` (side
+    by side in one invocation), or (None) each setting's newest run of each seed."""
     def make(made: Made) -> str:
         return alphazero_search_table(made, minutes, ran)
 
@@ -598,15 +598,14 @@ def setting(r: dict) -> str:
     return r["variant"] + (f"`, `{extra}" if extra else "")
 
 
-def alphazero_search_table(made: Made, minutes: float, ran: str | None) -> str:
+def alphazero_search_table(made: Made, minutes: tuple[float, ...], ran: str | None) -> str:
     name = "alphazero_search.jsonl"
-    rows = [r for r in load_rows(name) if r["minutes"] == minutes]
+    rows = [r for r in load_rows(name) if r["minutes"] in minutes]
     if ran is not None:  # file order: the last invocation wins
         invocation = [(r["command"], r["date"]) for r in rows if r["variant"] == ran][-1]
         rows = [r for r in rows if (r["command"], r["date"]) == invocation]
-    else:
-        newest = {setting(r): (r["command"], r["date"]) for r in rows}
-        rows = [r for r in rows if (r["command"], r["date"]) == newest[setting(r)]]
+    else:  # each setting's newest run of each seed (a seed may come from a later invocation)
+        rows = list({(setting(r), r["seed"]): r for r in rows}.values())
     made.add(name, rows)
     out = []
     for v in dict.fromkeys(setting(r) for r in rows):
@@ -882,7 +881,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "mcts_ladder": t_mcts_ladder,
     "alphazero_search": t_alphazero_search(5, ran="puct"),
     "alphazero_search_caps": t_alphazero_search(5, ran="gumbel-caps"),
-    "alphazero_goal_6x6": t_alphazero_search(18.5),
+    "alphazero_goal_6x6": t_alphazero_search(18, 18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
