@@ -46,10 +46,10 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
         out |= {"anchored_elo": s["anchored_elo"], "anchored_elo_se": s["anchored_elo_se"],
                 "ladder_win_rates": {p: v["win_rate"] for p, v in s["vs_mcts_ladder"].items()},
                 "ladder_games": cfg.ladder_games or cfg.eval_games}
-    levels = sorted((k.removeprefix("final_eval_win_rate_vs_gnugo_level") for k in s
-                     if k.startswith("final_eval_win_rate_vs_gnugo_level")), key=int)
-    if levels:  # Go: the final evaluation's games against GNU Go, level by level
-        out |= {"gnugo_win_rates": {lv: s[f"final_eval_win_rate_vs_gnugo_level{lv}"] for lv in levels},
+    # Go: the final evaluation's games against each --gnugo-level (none where GNU Go was not installed)
+    levels = [lv for lv in sorted(set(cfg.gnugo_level)) if f"final_eval_win_rate_vs_gnugo_level{lv}" in s]
+    if cfg.env == "go" and levels:
+        out |= {"gnugo_win_rates": {str(lv): s[f"final_eval_win_rate_vs_gnugo_level{lv}"] for lv in levels},
                 "gnugo_games": cfg.gnugo_games, "gnugo_forfeits": s.get("final_eval_gnugo_forfeits", 0),
                 "gnugo_disputed": s.get("final_eval_gnugo_disputed", 0)}
     return out
