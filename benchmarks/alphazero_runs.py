@@ -38,7 +38,9 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
     out = {"label": label, "board": board, "seed": cfg.seed,
            "search": cfg.search, "num_simulations": cfg.num_simulations, "frames": s["frames"],
            "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
-           "timers": s.get("timers"), "command": command, "load": loadavg()}
+           "games": s.get("games"), "learner_steps": s.get("learner_steps"),
+           "evaluations": len(s.get("eval_history", [])), "timers": s.get("timers"), "command": command,
+           "load": loadavg()}
     if "vs_minimax" in s:
         out |= {"vs_minimax": s["vs_minimax"], "value_sign_agreement": s["value_sign_agreement"],
                 "minimax_losses_by_eval": [m["minimax_losses"] for _, m in s["eval_extras_history"]]}
