@@ -47,7 +47,12 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
     if "anchored_elo" in s:
         out |= {"anchored_elo": s["anchored_elo"], "anchored_elo_se": s["anchored_elo_se"],
                 "ladder_win_rates": {p: v["win_rate"] for p, v in s["vs_mcts_ladder"].items()},
-                "ladder_games": cfg.ladder_games or cfg.eval_games}
+                "ladder_games": cfg.ladder_games or cfg.eval_games,
+                # every evaluation's anchored Elo and rung win rates, at its positions and whole wall time
+                "curve": [{"frames": f, "wall_s": w, "anchored_elo": e["anchored_elo"],
+                           "ladder_win_rates": {p: e[f"win_rate_vs_mcts{p}"] for p in s["vs_mcts_ladder"]}}
+                          for (f, e), w in zip(s["eval_extras_history"],
+                                                s.get("eval_wall_s") or [None] * len(s["eval_extras_history"]))]}
     # Go: the final evaluation's games against each --gnugo-level (none where GNU Go was not installed)
     levels = [lv for lv in sorted(set(cfg.gnugo_level)) if f"final_eval_win_rate_vs_gnugo_level{lv}" in s]
     if cfg.env == "go" and levels:

@@ -297,20 +297,20 @@ def chapter_rows(made: Made, keep: Callable[[dict], bool]) -> list[tuple[dict, s
     return out
 
 
-def alphazero_runs_text(made: Made, label: str, short: bool) -> str:
+def alphazero_runs_text(made: Made, label: str, short: bool, rung: str = "500") -> str:
     """A chapter row's result from benchmarks.alphazero_runs' rows under ``label`` (its latest run of each seed):
-    the final networks' win rates against pure MCTS-500 and their anchored Elo."""
+    the final networks' win rates against pure MCTS with ``rung`` playouts and their anchored Elo."""
     name = "alphazero_gumbel_runs.jsonl"
     latest = {r["seed"]: r for r in load_rows(name) if r["label"] == label}  # file order: the last one wins
     rs = [latest[k] for k in sorted(latest)]
     made.add(name, rs)
-    wins = [100 * r["ladder_win_rates"]["500"] for r in rs]
+    wins = [100 * r["ladder_win_rates"][rung] for r in rs]
     games = rs[0]["ladder_games"]
     if short:
         return (f"{seed_span(sorted(latest))}: won {span(wins).replace('.0', '')}% of {games} games against pure "
-                f"MCTS-500; {kilo(statistics.mean(r['frames'] for r in rs))} positions")
+                f"MCTS-{rung}; {kilo(statistics.mean(r['frames'] for r in rs))} positions")
     return (f"{seed_span(sorted(latest))}: **won {' / '.join(num(w) for w in wins)}%** of {games} games against pure "
-            f"MCTS-500; anchored Elo {signed_mean_sd([r['anchored_elo'] for r in rs])}; "
+            f"MCTS-{rung}; anchored Elo {signed_mean_sd([r['anchored_elo'] for r in rs])}; "
             f"{span([r['wall_s'] / 60 for r in rs])} min")
 
 
@@ -325,7 +325,7 @@ def row_ours(made: Made, r: dict, fr: dict | None, short: bool) -> str:
         return final_eval_text(fr)
     src = r.get("ours_from", "")
     if src.startswith("alphazero_runs:"):
-        return alphazero_runs_text(made, src.split(":", 1)[1], short)
+        return alphazero_runs_text(made, src.split(":", 1)[1], short, r.get("rung", "500"))
     return r["ours_short" if short else "ours"]
 
 
@@ -655,6 +655,25 @@ def t_alphazero_gumbel_runs(made: Made) -> str:
     return table(["Board", "Setting", "Seeds", "Final network, seed by seed", "wall"], out)
 
 
+def t_alphazero_curve(label: str) -> Callable[[Made], str]:
+    """One Gomoku run of benchmarks.alphazero_runs under ``label``, evaluation by evaluation: its whole wall time,
+    positions, anchored Elo and win rates against the ladder's rungs."""
+    def make(made: Made) -> str:
+        name = "alphazero_gumbel_runs.jsonl"
+        rows = [r for r in load_rows(name) if r["label"] == label]
+        made.add(name, rows)
+        out = []
+        for r in sorted(rows, key=lambda r: r["seed"]):
+            for c in r["curve"]:
+                out.append([r["seed"], f"{c['wall_s'] / 60:.0f} min", kilo(c["frames"]), f"{c['anchored_elo']:+.0f}",
+                            *(f"{num(100 * v)}%" for v in c["ladder_win_rates"].values())])
+        rungs = rows[0]["curve"][0]["ladder_win_rates"]
+        return table(["seed", "wall at the evaluation", "positions", "anchored Elo",
+                      *(f"vs MCTS-{p}" for p in rungs)], out)
+
+    return make
+
+
 def gnugo_text(r: dict) -> str:
     """A Go run's final network: won w of n games against GNU Go at each level, and against θ₀ if it played it."""
     n = r["gnugo_games"]
@@ -883,6 +902,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "alphazero_search_caps": t_alphazero_search(5, ran="gumbel-caps"),
     "alphazero_goal_6x6": t_alphazero_search(18, 18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
+    "alphazero_goal_8x8": t_alphazero_curve("8×8, Gumbel, 90 minutes"),
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),

@@ -35,6 +35,7 @@ def test_rows_carry_each_boards_yardstick(tmp_path, monkeypatch):
     g = gomoku[0]
     assert g["seed"] == 1 and g["board"] == "4x4 k3" and set(g["ladder_win_rates"]) == {"4", "8"}
     assert g["ladder_games"] == 2 and g["frames"] >= 100 and g["search"] == "gumbel"  # the small-Gomoku preset's
+    assert len(g["curve"]) == g["evaluations"] and g["curve"][-1]["ladder_win_rates"] == g["ladder_win_rates"]
     saved = [json.loads(line) for line in out.read_text().splitlines()]
     assert [r["label"] for r in saved] == ["tiny ttt", "tiny 4x4"] and "date" in saved[0]
     assert saved[1]["command"].startswith("python -m recipes.alphazero --board-size 4") and \
@@ -60,3 +61,26 @@ def test_a_go_runs_row_has_gnugos_levels_and_the_table_counts_games_won():
     r["vs_initial"] = {"final vs initial": 0.9375, "games": 64}
     assert tables.gnugo_text(r) == ("won 1 of 4 against GNU Go level 1, 0 of 4 against GNU Go level 10, "
                                     "60 of 64 against the untrained network")
+
+
+def test_a_gomoku_runs_row_has_every_evaluations_ladder_results_and_the_curve_table_shows_them(monkeypatch):
+    from benchmarks import tables
+    from recipes import alphazero
+
+    cfg = alphazero.Config(board_size=8, win_length=5, ladder_games=50)
+    evals = [(100, {"anchored_elo": -20.0, "win_rate_vs_mcts500": 0.5, "win_rate_vs_mcts1000": 0.4}),
+             (200, {"anchored_elo": 150.0, "win_rate_vs_mcts500": 0.9, "win_rate_vs_mcts1000": 0.76})]
+    summary = {"frames": 200, "wall_time_s": 600.0, "eval_history": [[100, 0.0], [200, 0.0]],
+               "eval_extras_history": evals, "eval_wall_s": [300.0, 600.0], "anchored_elo": 150.0,
+               "anchored_elo_se": 30.0, "vs_mcts_ladder": {"500": {"win_rate": 0.9}, "1000": {"win_rate": 0.76}}}
+    r = alphazero_runs.row("8x8 run", "python -m recipes.alphazero --board-size 8", cfg, summary)
+    assert r["ladder_games"] == 50 and r["ladder_win_rates"] == {"500": 0.9, "1000": 0.76}
+    assert r["curve"] == [{"frames": 100, "wall_s": 300.0, "anchored_elo": -20.0,
+                           "ladder_win_rates": {"500": 0.5, "1000": 0.4}},
+                          {"frames": 200, "wall_s": 600.0, "anchored_elo": 150.0,
+                           "ladder_win_rates": {"500": 0.9, "1000": 0.76}}]
+    monkeypatch.setattr(tables, "load_rows", lambda name: [r])
+    text = tables.t_alphazero_curve("8x8 run")(tables.Made())
+    assert text.splitlines()[:4] == [
+        "| seed | wall at the evaluation | positions | anchored Elo | vs MCTS-500 | vs MCTS-1000 |",
+        "|---|---|---|---|---|---|", "| 0 | 5 min | 100 | -20 | 50% | 40% |", "| 0 | 10 min | 200 | +150 | 90% | 76% |"]
