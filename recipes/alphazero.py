@@ -10,9 +10,10 @@ Algorithm (book 14.3), repeated until --total-frames positions have been played:
     self-play: each of the N actors plays games_per_actor games at once with the newest network f_θ; per move, MCTS
         (PUCT, Dirichlet root noise, tree reuse, 8 leaves per round) gives π(·|s) = N(s, ·) / Σ N(s, ·), and the
         move is drawn from π^(1/τ), τ 1 for the first 16 moves, then τ → 0; Go resigns below the threshold.
-        --search gumbel instead: Gumbel-Top-k root actions, Sequential Halving, π = softmax(logits + σ(completed
-        Q)), the move Sequential Halving chose (modules/gumbel.py). --full-search-prob p < 1 (playout caps): a
-        fraction p of the moves get the full search and are policy targets, the rest --fast-simulations
+        --search gumbel instead (the CPU presets' search, but tic-tac-toe's): Gumbel-Top-k root actions,
+        Sequential Halving, π = softmax(logits + σ(completed Q)), the move Sequential Halving chose
+        (modules/gumbel.py). --full-search-prob p < 1 (playout caps): a fraction p of the moves get the full
+        search and are policy targets, the rest --fast-simulations
     replay: every position (s, π, z), z the game's outcome for the player to move at s, into a uniform buffer
         (with playout caps also its policy weight: 0 for a fast search's move, whose π does not train)
     ---- the update ------------------------------------------------------------------------------------------
@@ -70,14 +71,16 @@ BOOK = {
                    lr_milestones=(100_000, 150_000), games_per_actor=8, total_frames=40_000_000,
                    eval_every=150_000, checkpoint_every=150_000),
 }
-# Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all)
+# Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all),
+# and Gumbel search, which learned far more per wall-clock minute than the book's PUCT on Gomoku 6×6 (tic-tac-toe
+# keeps PUCT: its networks never lost to perfect play, Gumbel's sometimes did)
 CPU = {
     "go": dict(num_blocks=4, filters=32, fc=64, num_simulations=48, batch_size=256, replay_capacity=200_000,
                min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9, settle=True,
-               total_frames=200_000, eval_every=20_000, checkpoint_every=20_000, eval_games=8),
+               total_frames=200_000, eval_every=20_000, checkpoint_every=20_000, eval_games=8, search="gumbel"),
     "gomoku": dict(num_blocks=4, filters=32, fc=64, num_simulations=64, batch_size=256, replay_capacity=200_000,
                    min_games=128, sample_reuse=4.0, lr=0.02, games_per_actor=32, total_frames=200_000,
-                   eval_every=20_000, checkpoint_every=20_000, eval_games=20),
+                   eval_every=20_000, checkpoint_every=20_000, eval_games=20, search="gumbel"),
     # Gomoku on 4×4 to 7×7 (e.g. 6×6, k 4): small enough for a CPU; Gumbel search, judged on the MCTS ladder
     "small-gomoku": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=50_000,
                          min_games=64, sample_reuse=8.0, lr=0.02, games_per_actor=32, opening_moves=8,
@@ -118,8 +121,9 @@ class Config(LearningConfig):
     """puct: the book's search (PUCT, Dirichlet root noise, π = visit counts, τ schedule, tree reuse); gumbel:
     Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
     the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
-    in self-play, evaluation and GTP games. The small-Gomoku CPU preset (4×4 to 7×7) takes gumbel, which learned
-    far more per wall-clock minute there; the other presets keep the book's puct"""
+    in self-play, evaluation and GTP games. The CPU presets take gumbel, which learned far more per wall-clock minute
+    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play and gumbel's
+    sometimes did; the book presets keep the book's puct"""
     max_considered_actions: int = 16
     """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
     full_search_prob: float = 1.0

@@ -105,10 +105,10 @@ def test_go_runs_end_to_end_and_its_network_plays_through_the_gtp_engine(local_r
     assert s["learner_steps"] > 0 and s["resign_threshold"] is not None and "final_eval_win_rate_vs_random" in s
     run = str(tmp_path / "go")
     assert alphazero_gtp.trained_with(run, "settle", False)  # the CPU preset's: the engine follows it
-    assert alphazero_gtp.trained_with(run, "search", "gumbel") == "puct"  # the Go preset's search, recorded
+    assert alphazero_gtp.trained_with(run, "search", "puct") == "gumbel"  # the Go preset's search, recorded
     assert not alphazero_gtp.trained_with("", "settle", False) and \
         alphazero_gtp.trained_with("book:x.ckpt", "search", "puct") == "puct"
-    for search in ("auto", "gumbel"):  # the run's own search (puct), and Gumbel's through GTP
+    for search in ("auto", "puct"):  # the run's own search (gumbel), and the book's PUCT through GTP
         out = io.StringIO()
         cfg = alphazero_gtp.Config(checkpoint=run, num_simulations=8, search=search)
         alphazero_gtp.serve(cfg, stdin=io.StringIO("genmove b\ngenmove w\nquit\n"), stdout=out)
@@ -176,7 +176,9 @@ def test_presets_follow_the_game():
     small = alphazero.Config(board_size=6, win_length=4)
     assert small.env_family() == "small-gomoku" and (small.num_simulations, small.total_frames) == (32, 30_000)
     assert small.search == "gumbel" and alphazero.Config(board_size=6, win_length=4, search="puct").search == "puct"
-    assert alphazero.Config().search == alphazero.Config(env="go").search == "puct"  # the other presets: the book's
+    assert alphazero.Config().search == alphazero.Config(env="go").search == "gumbel"  # every CPU preset's ...
+    assert ttt.search == "puct"  # ... but tic-tac-toe's
+    assert alphazero.Config(preset="book").search == alphazero.Config(env="go", preset="book").search == "puct"
     assert alphazero.Config(board_size=8).env_family() == "gomoku"
 
 
