@@ -51,8 +51,7 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
                 # every evaluation's anchored Elo and rung win rates, at its positions and whole wall time
                 "curve": [{"frames": f, "wall_s": w, "anchored_elo": e["anchored_elo"],
                            "ladder_win_rates": {p: e[f"win_rate_vs_mcts{p}"] for p in s["vs_mcts_ladder"]}}
-                          for (f, e), w in zip(s["eval_extras_history"],
-                                                s.get("eval_wall_s") or [None] * len(s["eval_extras_history"]))]}
+                          for (f, e), w in zip(s["eval_extras_history"], s["eval_wall_s"])]}
     # Go: the final evaluation's games against each --gnugo-level (none where GNU Go was not installed)
     levels = [lv for lv in sorted(set(cfg.gnugo_level)) if f"final_eval_win_rate_vs_gnugo_level{lv}" in s]
     if cfg.env == "go" and levels:

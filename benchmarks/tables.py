@@ -297,7 +297,7 @@ def chapter_rows(made: Made, keep: Callable[[dict], bool]) -> list[tuple[dict, s
     return out
 
 
-def alphazero_runs_text(made: Made, label: str, short: bool, rung: str = "500") -> str:
+def alphazero_runs_text(made: Made, label: str, short: bool, rung: str) -> str:
     """A chapter row's result from benchmarks.alphazero_runs' rows under ``label`` (its latest run of each seed):
     the final networks' win rates against pure MCTS with ``rung`` playouts and their anchored Elo."""
     name = "alphazero_gumbel_runs.jsonl"
