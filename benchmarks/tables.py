@@ -635,13 +635,13 @@ def span(xs: list[float]) -> str:
 def t_alphazero_gumbel_runs(made: Made) -> str:
     """Runs with --search gumbel, one row per setting: tic-tac-toe's games lost to perfect play (of 36), Gomoku's
     anchored Elo and MCTS-500/1000 win rates, Go's games won against GNU Go (and the untrained network), seed by
-    seed."""
+    seed (a setting's latest run of each seed)."""
     name = "alphazero_gumbel_runs.jsonl"
-    rows = load_rows(name)
-    made.add(name, rows)
-    out = []
+    rows, used, out = load_rows(name), [], []
     for label in dict.fromkeys(r["label"] for r in rows):
-        rs = sorted((r for r in rows if r["label"] == label), key=lambda r: r["seed"])
+        latest = {r["seed"]: r for r in rows if r["label"] == label}  # file order: a seed's last run wins
+        rs = [latest[k] for k in sorted(latest)]
+        used += rs
         if "vs_minimax" in rs[0]:
             result = "lost " + " / ".join(str(r["vs_minimax"]["losses"]) for r in rs) + " of 36 to perfect play"
         elif "gnugo_win_rates" in rs[0]:
@@ -652,6 +652,7 @@ def t_alphazero_gumbel_runs(made: Made) -> str:
         board = rs[0]["board"].replace("x", "×").replace(" k", ", k ").replace("go ", "Go ")
         out.append([board, label, seed_span([r["seed"] for r in rs]),
                     result, span([r["wall_s"] / 60 for r in rs]) + " min"])
+    made.add(name, used)
     return table(["Board", "Setting", "Seeds", "Final network, seed by seed", "wall"], out)
 
 

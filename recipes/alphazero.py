@@ -85,7 +85,7 @@ CPU = {
     "small-gomoku": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=50_000,
                          min_games=64, sample_reuse=8.0, lr=0.02, games_per_actor=32, opening_moves=8,
                          dirichlet_alpha=0.3, total_frames=30_000, eval_every=10_000, checkpoint_every=10_000,
-                         eval_games=50, search="gumbel"),
+                         eval_games=50, eval_simulations=128, search="gumbel"),
     "tic-tac-toe": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=20_000,
                         min_games=128, sample_reuse=8.0, lr=0.02, games_per_actor=64, opening_moves=9,
                         dirichlet_alpha=0.5, total_frames=25_000, eval_every=5_000, checkpoint_every=5_000,
@@ -183,7 +183,7 @@ class Config(LearningConfig):
     eval_games: int = 20
     """games against each opponent per evaluation, colours alternating (the book: 1 against the previous net)"""
     eval_simulations: int = 0
-    """MCTS simulations per move in evaluation games (0: --num-simulations)"""
+    """MCTS simulations per move in evaluation games (0: --num-simulations; the small-Gomoku preset: 128)"""
     eval_opening_moves: int = 2
     """first moves of evaluation games drawn from π with τ 1, so the games differ"""
     ladder: tuple[int, ...] = RUNGS

@@ -84,3 +84,20 @@ def test_a_gomoku_runs_row_has_every_evaluations_ladder_results_and_the_curve_ta
     assert text.splitlines()[:4] == [
         "| seed | wall at the evaluation | positions | anchored Elo | vs MCTS-500 | vs MCTS-1000 |",
         "|---|---|---|---|---|---|", "| 0 | 5 min | 100 | -20 | 50% | 40% |", "| 0 | 10 min | 200 | +150 | 90% | 76% |"]
+
+
+def test_the_runs_table_shows_each_settings_latest_run_of_each_seed(monkeypatch):
+    """A setting re-measured (its preset changed) appends rows under the same label: the table shows the newest of
+    each seed, and names only the rows it shows."""
+    from benchmarks import tables
+
+    def gomoku(seed, elo, date):
+        return {"label": "preset", "board": "6x6 k4", "seed": seed, "anchored_elo": elo, "wall_s": 120.0,
+                "ladder_win_rates": {"500": 0.8, "1000": 0.6}, "command": "python -m recipes.alphazero", "date": date}
+
+    rows = [gomoku(0, 10.0, "old"), gomoku(1, 20.0, "old"), gomoku(0, 30.0, "new"), gomoku(1, 40.0, "new")]
+    monkeypatch.setattr(tables, "load_rows", lambda name: rows)
+    made = tables.Made()
+    text = tables.t_alphazero_gumbel_runs(made)
+    assert "+30 Elo" in text and "+40 Elo" in text and "+10 Elo" not in text and "seeds 0, 1" in text
+    assert [r["date"] for _, used in made.files for r in used] == ["new", "new"]

@@ -175,6 +175,7 @@ def test_presets_follow_the_game():
     assert alphazero.Config(board_size=3, win_length=3, num_blocks=3).num_blocks == 3  # given options win
     small = alphazero.Config(board_size=6, win_length=4)
     assert small.env_family() == "small-gomoku" and (small.num_simulations, small.total_frames) == (32, 30_000)
+    assert small.eval_simulations == 128
     assert small.search == "gumbel" and alphazero.Config(board_size=6, win_length=4, search="puct").search == "puct"
     assert alphazero.Config().search == alphazero.Config(env="go").search == "gumbel"  # every CPU preset's ...
     assert ttt.search == "puct"  # ... but tic-tac-toe's
@@ -211,14 +212,14 @@ def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray,
 
 @pytest.mark.slow  # a whole default run
 def test_small_gomoku_from_scratch_in_six_minutes_beats_pure_mcts_with_500_playouts(local_ray, tmp_path):
-    """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (Gumbel search, 30k self-play positions), seed 0,
-    stopped at 6 minutes of whole wall time if it has not finished: the final network against pure MCTS with 500
-    random-rollout playouts (the ladder's rung), 50 games, colours alternating. Seeds 0-4 each won more than the
-    bars below ask (docs/results/alphazero_gumbel_runs.jsonl)."""
+    """Gomoku 6×6, k 4, with the small-Gomoku preset's defaults (Gumbel search, 30k self-play positions, 128
+    simulations in evaluation), seed 0, stopped at 6 minutes of whole wall time if it has not finished: the final
+    network against pure MCTS with 500 random-rollout playouts (the ladder's rung), 50 games, colours alternating.
+    Seeds 0-4 each won more than the bars below ask (docs/results/alphazero_gumbel_runs.jsonl)."""
     s = alphazero.train(alphazero.Config(board_size=6, win_length=4, seed=0, time_limit_min=6, logger="none",
                                          quiet=True, run_dir=str(tmp_path / "run")))
     assert s["vs_mcts_ladder"]["500"]["win_rate"] >= 0.7, s["eval_extras_history"]
-    assert s["final_eval_win_rate_vs_mcts"] >= 0.7  # plain MCTS with the network's 32 simulations
+    assert s["final_eval_win_rate_vs_mcts"] >= 0.7  # plain MCTS with the network's 128 evaluation simulations
     assert s["final_eval_win_rate_vs_random"] >= 0.9
 
 
