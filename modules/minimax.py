@@ -4,6 +4,7 @@ position, memoised, as the oracle AlphaZero's tests play against.
     solver = Minimax(Gomoku(1, 3, 3))
     solver.value(game)             # (B,) +1/0/−1: the outcome under perfect play for the player to move
     act = solver.player()          # a player (modules/players.py) choosing uniformly among the best moves
+    solver.every_line(me, rng)     # {"positions", "losing_moves"}: ``me`` against every line of perfect play
 """
 
 from __future__ import annotations
@@ -65,6 +66,45 @@ class Minimax:
             return actions
 
         return act
+
+    def every_line(self, player, rng: np.random.Generator) -> dict:
+        """``player`` against perfect play along every line, not a sample of games: from each first move, with either
+        colour, and whichever of its best moves perfect play picks. Depth by depth, ``player`` moves in all of its
+        positions at once (one batch, as in a match). Returns how many distinct positions it moved in and in how many
+        its move lowered the position's perfect-play value: each is a game perfect play wins (or fails to lose)."""
+        frontier = []
+        for first in range(self.template.num_actions):
+            game = self.template.take([0])
+            game.step([first])
+            frontier += [(game, colour) for colour in (1, -1)]
+        seen, losing = set(), 0
+        while frontier:
+            mine, nxt = [], []
+            for game, colour in frontier:
+                if game.done[0]:
+                    continue
+                if game.to_play[0] != colour:  # perfect play: every best move is a line
+                    q = self.action_values(game)
+                    for a in np.flatnonzero(q == q.max()):
+                        child = game.take([0])
+                        child.step([a], check=False)
+                        nxt.append((child, colour))
+                elif self._key(game, 0) not in seen:
+                    seen.add(self._key(game, 0))
+                    mine.append(game)
+            if mine:
+                batch = self.template.take(np.zeros(len(mine), np.int64))
+                for i, game in enumerate(mine):
+                    batch.put([i], game)
+                actions = player(batch, rng)
+                for game, a in zip(mine, actions):
+                    q = self.action_values(game)
+                    losing += int(q[a] < q.max())
+                    child = game.take([0])
+                    child.step([a])
+                    nxt.append((child, int(game.to_play[0])))
+            frontier = nxt
+        return {"positions": len(seen), "losing_moves": losing}
 
     def reachable(self) -> BatchedBoard:
         """Every position reachable from the empty board where the game is not over, as one batch."""

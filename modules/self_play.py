@@ -8,8 +8,9 @@ Per move, in every game still going on, with search="puct" (the book's): search 
 move played is kept; Dirichlet noise ε, α on the root prior), record (s, π = N(root, ·) / Σ N), draw the move from
 π^(1/τ) with τ 1 for the first ``opening_moves`` moves and then τ → 0. With search="gumbel" (modules/gumbel.py): a
 fresh tree per move, π = the improved policy π', and the move Sequential Halving chose among Gumbel-sampled actions
-(the Gumbel noise is the exploration: no Dirichlet noise, no τ). Then resign (Go) when the root value is below the
-threshold after ``resign_after`` moves, except in the ``playout_fraction`` of games played out to calibrate it.
+(the Gumbel noise, of scale ``gumbel_scale``, is the exploration: no Dirichlet noise, no τ). Then resign (Go) when
+the root value is below the threshold after ``resign_after`` moves, except in the ``playout_fraction`` of games
+played out to calibrate it.
 
 Playout cap randomisation (KataGo): each move of each game is a full search (``num_simulations``, root noise) with
 probability ``full_search_prob``, else a fast one (``fast_simulations``, no noise) that only moves the game on. Every
@@ -65,7 +66,8 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                                                                                      mcts.DIRICHLET_ALPHA),
                opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
                names=("black", "white"), pass_after: int = 0, settle: bool = False, search: str = "puct",
-               max_considered: int = gumbel.MAX_CONSIDERED, full_search_prob: float = 1.0,
+               max_considered: int = gumbel.MAX_CONSIDERED, gumbel_scale: float = gumbel.GUMBEL_SCALE,
+               full_search_prob: float = 1.0,
                fast_simulations: int = 0) -> SelfPlayGames:
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
     if search not in ("puct", "gumbel"):
@@ -86,7 +88,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
         if search == "gumbel":  # a fresh tree: Sequential Halving starts from an unvisited root
             tree = mcts.new_tree(game, num_simulations + leaves_per_round + 2, pass_after, settle)
             out = gumbel.gumbel_search(tree, evaluate, sims, rng, max_considered=max_considered,
-                                       leaves_per_round=leaves_per_round)
+                                       gumbel_scale=gumbel_scale, leaves_per_round=leaves_per_round)
             pi, actions = out.policy[g], out.action
         else:
             for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):

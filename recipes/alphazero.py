@@ -73,7 +73,8 @@ BOOK = {
 }
 # Sizes that learn on a 2-core CPU: small nets, fewer simulations, many games per actor (one network call for all),
 # and Gumbel search, which learned far more per wall-clock minute than the book's PUCT on Gomoku 6×6 (tic-tac-toe
-# keeps PUCT: its networks never lost to perfect play, Gumbel's sometimes did)
+# keeps PUCT, whose networks never lost to perfect play; its Gumbel needs more self-play noise than the paper's to
+# see the lines perfect play takes)
 CPU = {
     "go": dict(num_blocks=4, filters=32, fc=64, num_simulations=48, batch_size=256, replay_capacity=200_000,
                min_games=64, sample_reuse=4.0, lr=0.02, games_per_actor=16, resign_threshold=-0.9, settle=True,
@@ -89,7 +90,7 @@ CPU = {
     "tic-tac-toe": dict(num_blocks=2, filters=32, fc=32, num_simulations=32, batch_size=128, replay_capacity=20_000,
                         min_games=128, sample_reuse=8.0, lr=0.02, games_per_actor=64, opening_moves=9,
                         dirichlet_alpha=0.5, total_frames=25_000, eval_every=5_000, checkpoint_every=5_000,
-                        eval_games=20, eval_simulations=64),
+                        eval_games=20, eval_simulations=64, gumbel_scale=3.0),
 }
 
 
@@ -122,10 +123,13 @@ class Config(LearningConfig):
     Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
     the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
     in self-play, evaluation and GTP games. The CPU presets take gumbel, which learned far more per wall-clock minute
-    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play and gumbel's
-    sometimes did; the book presets keep the book's puct"""
+    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play (gumbel's did
+    at --gumbel-scale 1); the book presets keep the book's puct"""
     max_considered_actions: int = 16
     """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
+    gumbel_scale: float = 1.0
+    """gumbel: scale of the root's Gumbel noise in self-play (1: the paper's and mctx's; larger acts like a
+    temperature above 1 on the improved policy: more varied games); evaluation and GTP games play the search's best"""
     full_search_prob: float = 1.0
     """playout cap randomisation (KataGo): probability that a self-play move gets the full search (--num-simulations,
     root noise) and becomes a policy target; the other moves get --fast-simulations and train only the value
@@ -241,6 +245,8 @@ class Config(LearningConfig):
             check_int(self, name, lo=0)
         check_positive(self, "lr")
         check_positive(self, "sample_reuse")
+        if not self.gumbel_scale >= 0:
+            raise ConfigError("gumbel_scale", self.gumbel_scale, "must be >= 0")
         check_unit(self, "dirichlet_epsilon")
         check_unit(self, "full_search_prob", open_low=True)
         check_int(self, "fast_simulations", lo=0)

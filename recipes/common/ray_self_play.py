@@ -60,7 +60,8 @@ class SelfPlayWorker:
                          dirichlet=(cfg.dirichlet_epsilon, cfg.dirichlet_alpha) if cfg.dirichlet_epsilon > 0 else None,
                          opening_moves=cfg.opening_moves, resignation=resignation, sgf_games=1,
                          pass_after=cfg.pass_after, settle=cfg.settle, search=cfg.search,
-                         max_considered=cfg.max_considered_actions, full_search_prob=cfg.full_search_prob,
+                         max_considered=cfg.max_considered_actions, gumbel_scale=cfg.gumbel_scale,
+                         full_search_prob=cfg.full_search_prob,
                          fast_simulations=cfg.fast_simulations, names=(f"actor{self.index}", f"actor{self.index}"))
         self.busy_s += time.perf_counter() - t0
         self.positions += out.positions.shape[0]

@@ -12,7 +12,7 @@ from recipes.common.config import resolved
 
 
 def run_dir(tmp_path, **options):
-    cfg = alphazero.Config(board_size=4, win_length=3, num_blocks=1, filters=8, fc=8, **options)
+    cfg = alphazero.Config(**dict(board_size=4, win_length=3, num_blocks=1, filters=8, fc=8) | options)
     run = tmp_path / "run"
     run.mkdir()
     (run / "config.json").write_text(json.dumps(resolved(cfg)))
@@ -39,4 +39,11 @@ def test_a_go_run_and_a_directory_without_config_are_refused(tmp_path, capsys):
     (go / "config.json").write_text(json.dumps(resolved(alphazero.Config(env="go"))))
     with pytest.raises(SystemExit):
         alphazero_eval_simulations.main([str(go), "--out", str(tmp_path / "x.jsonl")])
-    assert "the ladder is Gomoku's" in capsys.readouterr().err and not (tmp_path / "x.jsonl").exists()
+    assert "the ladder and perfect play are Gomoku's" in capsys.readouterr().err and not (tmp_path / "x.jsonl").exists()
+
+
+def test_a_tic_tac_toe_run_is_judged_against_every_line_of_perfect_play(tmp_path):
+    run = run_dir(tmp_path, board_size=3, search="gumbel")
+    rows = alphazero_eval_simulations.main([str(run), "--simulations", "2", "4", "--out", str(tmp_path / "r.jsonl")])
+    assert [r["simulations"] for r in rows] == [2, 4] and all(r["opponent"] == "perfect play, every line" for r in rows)
+    assert all(0 < r["losing_moves"] <= r["positions"] for r in rows)  # an untrained network loses somewhere

@@ -9,16 +9,19 @@ import signal
 import subprocess
 import time
 
+import numpy as np
 import pytest
 import torch
 
 pytest.importorskip("ray")
 
 from envs.errors import ConfigError  # noqa: E402
-from modules.az_network import AlphaZeroNet  # noqa: E402
+from modules.az_network import AlphaZeroNet, network_evaluator, read_network  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
+from modules.minimax import Minimax  # noqa: E402
 from recipes import alphazero, alphazero_gtp  # noqa: E402
 from recipes.common import ray_self_play  # noqa: E402
+from recipes.common.config import saved_options  # noqa: E402
 from tests.conftest import PYTHON, ROOT, kill_actor_mid_run, run_main  # noqa: E402
 
 # tic-tac-toe, tiny: a few rounds of 8 games per actor
@@ -158,6 +161,7 @@ def test_the_gtp_engine_takes_a_book_go_checkpoint(tmp_path):
     (["--full-search-prob", "0"], "--full-search-prob"),
     (["--full-search-prob", "0.25", "--num-simulations", "8", "--fast-simulations", "9"], "--fast-simulations"),
     (["--max-considered-actions", "0"], "--max-considered-actions"),
+    (["--gumbel-scale", "-1"], "--gumbel-scale"),
 ])
 def test_bad_options_are_one_line_and_exit_2(argv, option, monkeypatch, capsys):
     code, out, err = run_main("alphazero", [*argv, "--logger", "none"], monkeypatch, capsys)
@@ -197,17 +201,19 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
 
 @pytest.mark.slow  # a whole default run
 def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray, tmp_path):
-    """The tic-tac-toe preset with --search gumbel at 8 simulations, in self-play and in evaluation, seed 0. On
-    seeds 0-3 the final network lost 0 / 1 / 0 / 1 of the 36 games against perfect play (every first move, both
-    colours), won 85-100% against a random player, and its raw value had the minimax value's sign on 84-92% of the
-    reachable decided positions: close to perfect play, not yet always there (the docs say where it fails), so the
-    bars leave that margin rather than claim "never loses"."""
+    """The tic-tac-toe preset (Gumbel scale 3 in self-play) with --search gumbel at 8 simulations, in self-play and
+    in evaluation, seed 0. Searching 32 simulations a move, the final network loses no line of perfect play (every
+    first move, both colours, every best reply); at its own 8 it may lose a game in 36 (the docs give the seeds),
+    hence the bar there."""
     s = alphazero.train(alphazero.Config(board_size=3, win_length=3, search="gumbel", num_simulations=8,
                                          eval_simulations=8, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
-    assert s["vs_minimax"]["losses"] <= 3 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
-    assert s["value_sign_agreement"] >= 0.75
+    assert s["vs_minimax"]["losses"] <= 2 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
+    assert s["value_sign_agreement"] >= 0.9
     assert s["final_eval_win_rate_vs_random"] >= 0.7
+    cfg = alphazero.Config(**saved_options(alphazero.Config, tmp_path / "run"))
+    me = alphazero.eval_player(cfg, network_evaluator(read_network(str(tmp_path / "run"), 3)), 32, opening_moves=0)
+    assert Minimax(alphazero.make_game(cfg, 1)).every_line(me, np.random.default_rng(0))["losing_moves"] == 0
 
 
 @pytest.mark.slow  # a whole default run

@@ -152,3 +152,20 @@ def test_minimax_solves_tic_tac_toe():
     wins = play_match(Gomoku(40, 3, 3), solver.player(), random_player, np.random.default_rng(0))
     assert (wins >= 0).all() and (wins == 1).mean() > 0.8
     assert solver.reachable().num_games == 4520  # non-terminal positions of tic-tac-toe (5478 with the ends)
+
+
+def test_every_line_of_perfect_play_finds_each_losing_move():
+    """Perfect play against every line of itself loses nowhere; a player that takes the first empty point is
+    punished exactly where its move lowers the value, each position once however many lines reach it."""
+    solver = Minimax(Gomoku(1, 3, 3))
+    rng = np.random.default_rng(0)
+    assert solver.every_line(solver.player(), rng)["losing_moves"] == 0
+
+    def first_empty(game, rng):
+        return game.legal_mask().argmax(-1)
+
+    seen = solver.every_line(first_empty, rng)
+    assert 0 < seen["losing_moves"] <= seen["positions"]
+    again = solver.every_line(first_empty, rng)
+    assert again == seen
+    assert solver.every_line(random_player, rng)["losing_moves"] > 0

@@ -138,3 +138,17 @@ def test_gumbel_players_and_self_play():
     assert "policy_weight" not in out.positions.keys()  # no playout caps: every π is a target
     with pytest.raises(ValueError, match="puct or gumbel"):
         mcts_player(mcts.uniform_evaluator, 4, search="muzero")
+
+
+def test_self_plays_gumbel_scale_is_its_only_randomness():
+    """Gumbel self-play draws nothing but the root's noise: at scale 0 two generators play the same games, at the
+    paper's scale 1 they do not."""
+    def games(scale, seed):
+        out = play_games(Gomoku(8, 4, 3), mcts.uniform_evaluator, num_simulations=8, search="gumbel",
+                         gumbel_scale=scale, rng=np.random.default_rng(seed))
+        return out.positions["pi"].numpy(), out.lengths
+
+    (pi0, n0), (pi1, n1) = games(0.0, 0), games(0.0, 1)
+    assert (n0 == n1).all() and np.array_equal(pi0, pi1)
+    (pi0, n0), (pi1, n1) = games(1.0, 0), games(1.0, 1)
+    assert not ((n0 == n1).all() and np.array_equal(pi0, pi1))
