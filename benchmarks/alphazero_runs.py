@@ -36,11 +36,15 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
     board = f"go {cfg.board_size}x{cfg.board_size}" if cfg.env == "go" else \
         f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}"
     out = {"label": label, "board": board, "seed": cfg.seed,
-           "search": cfg.search, "num_simulations": cfg.num_simulations, "frames": s["frames"],
+           "search": cfg.search, "num_simulations": cfg.num_simulations,
+           "eval_simulations": cfg.eval_simulations or cfg.num_simulations, "frames": s["frames"],
            "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
+           "final_eval_win_rate_vs_mcts": s.get("final_eval_win_rate_vs_mcts"),
            "games": s.get("games"), "learner_steps": s.get("learner_steps"),
            "evaluations": len(s.get("eval_history", [])), "timers": s.get("timers"), "command": command,
            "load": loadavg()}
+    if cfg.search == "gumbel":
+        out["gumbel_scale"] = cfg.gumbel_scale
     if "vs_minimax" in s:
         out |= {"vs_minimax": s["vs_minimax"], "value_sign_agreement": s["value_sign_agreement"],
                 "minimax_losses_by_eval": [m["minimax_losses"] for _, m in s["eval_extras_history"]]}

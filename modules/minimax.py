@@ -70,7 +70,8 @@ class Minimax:
     def every_line(self, player, rng: np.random.Generator) -> dict:
         """``player`` against perfect play along every line, not a sample of games: from each first move, with either
         colour, and whichever of its best moves perfect play picks. Depth by depth, ``player`` moves in all of its
-        positions at once (one batch, as in a match). Returns how many distinct positions it moved in and in how many
+        positions at once (one batch, as in a match). A position is the board with its history (what a network sees),
+        so one board reached in two move orders counts twice. Returns how many positions it moved in and in how many
         its move lowered the position's perfect-play value: each is a game perfect play wins (or fails to lose)."""
         frontier = []
         for first in range(self.template.num_actions):
@@ -89,8 +90,8 @@ class Minimax:
                         child = game.take([0])
                         child.step([a], check=False)
                         nxt.append((child, colour))
-                elif self._key(game, 0) not in seen:
-                    seen.add(self._key(game, 0))
+                elif (key := game.history[0].tobytes() + game.to_play[:1].tobytes()) not in seen:
+                    seen.add(key)
                     mine.append(game)
             if mine:
                 batch = self.template.take(np.zeros(len(mine), np.int64))

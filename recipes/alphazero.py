@@ -123,13 +123,14 @@ class Config(LearningConfig):
     Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
     the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
     in self-play, evaluation and GTP games. The CPU presets take gumbel, which learned far more per wall-clock minute
-    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play (gumbel's did
-    at --gumbel-scale 1); the book presets keep the book's puct"""
+    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play (gumbel's
+    sometimes did, less often at the preset's --gumbel-scale 3); the book presets keep the book's puct"""
     max_considered_actions: int = 16
     """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
     gumbel_scale: float = 1.0
     """gumbel: scale of the root's Gumbel noise in self-play (1: the paper's and mctx's; larger acts like a
-    temperature above 1 on the improved policy: more varied games); evaluation and GTP games play the search's best"""
+    temperature above 1 on the improved policy: more varied games); evaluation games after --eval-opening-moves and
+    GTP games play the search's best"""
     full_search_prob: float = 1.0
     """playout cap randomisation (KataGo): probability that a self-play move gets the full search (--num-simulations,
     root noise) and becomes a policy target; the other moves get --fast-simulations and train only the value
@@ -245,8 +246,8 @@ class Config(LearningConfig):
             check_int(self, name, lo=0)
         check_positive(self, "lr")
         check_positive(self, "sample_reuse")
-        if not self.gumbel_scale >= 0:
-            raise ConfigError("gumbel_scale", self.gumbel_scale, "must be >= 0")
+        if not 0 <= self.gumbel_scale < float("inf"):
+            raise ConfigError("gumbel_scale", self.gumbel_scale, "must be a finite number >= 0")
         check_unit(self, "dirichlet_epsilon")
         check_unit(self, "full_search_prob", open_low=True)
         check_int(self, "fast_simulations", lo=0)

@@ -1,5 +1,6 @@
 """benchmarks/alphazero_eval_simulations.py: a Gomoku run directory's network (here an untrained one of tiny sizes on
-4×4, k 3) against pure MCTS rungs at each simulation count, one row per match; anything else is refused."""
+4×4, k 3) against pure MCTS rungs at each simulation count, one row per match; a tic-tac-toe run's against every line
+of perfect play; a Go run, or a directory that is no run, is refused."""
 
 import json
 

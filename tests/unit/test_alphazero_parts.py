@@ -155,17 +155,21 @@ def test_minimax_solves_tic_tac_toe():
 
 
 def test_every_line_of_perfect_play_finds_each_losing_move():
-    """Perfect play against every line of itself loses nowhere; a player that takes the first empty point is
-    punished exactly where its move lowers the value, each position once however many lines reach it."""
+    """Perfect play against every line of itself loses nowhere; perfect play but for one position, reached on one
+    line only (white's reply to a corner opening, where only the centre draws), loses exactly there; a player that
+    takes the first empty point loses somewhere, a random player too."""
     solver = Minimax(Gomoku(1, 3, 3))
-    rng = np.random.default_rng(0)
-    assert solver.every_line(solver.player(), rng)["losing_moves"] == 0
+    rng, perfect = np.random.default_rng(0), solver.player()
+    assert solver.every_line(perfect, rng)["losing_moves"] == 0
+    corner = np.zeros(9, np.int8)
+    corner[0] = 1
 
-    def first_empty(game, rng):
-        return game.legal_mask().argmax(-1)
+    def blunders_once(game, rng):
+        actions = perfect(game, rng)
+        actions[(game.board == corner).all(-1)] = 1  # an edge: black wins from there
+        return actions
 
-    seen = solver.every_line(first_empty, rng)
+    assert solver.every_line(blunders_once, rng)["losing_moves"] == 1
+    seen = solver.every_line(lambda game, rng: game.legal_mask().argmax(-1), rng)
     assert 0 < seen["losing_moves"] <= seen["positions"]
-    again = solver.every_line(first_empty, rng)
-    assert again == seen
     assert solver.every_line(random_player, rng)["losing_moves"] > 0
