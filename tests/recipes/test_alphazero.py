@@ -63,6 +63,27 @@ def test_gumbel_search_and_playout_caps_are_one_option_each(local_ray, tmp_path)
     assert alphazero.Config(full_search_prob=0.25, num_simulations=40).fast_simulations == 10
 
 
+def test_a_self_play_actor_passes_the_search_options_on(local_ray, monkeypatch):
+    """What the actor hands play_games is what the run asked for (Gumbel's scale and considered actions, caps)."""
+    import ray
+
+    from modules.self_play import Resignation
+
+    cfg = alphazero.Config(**SMOKE, search="gumbel", gumbel_scale=2.5, max_considered_actions=4, full_search_prob=0.5)
+    seen = {}
+
+    def spy(game, evaluate, **kwargs):
+        seen.update(kwargs)
+        raise StopIteration
+
+    monkeypatch.setattr(ray_self_play, "play_games", spy)
+    worker = ray_self_play.SelfPlayWorker(cfg, 0, alphazero.make_game, alphazero.make_network)
+    with pytest.raises(StopIteration):
+        worker.play([ray.put(worker.net.state_dict())], Resignation(), worker.state_dict())
+    assert (seen["search"], seen["gumbel_scale"], seen["max_considered"]) == ("gumbel", 2.5, 4)
+    assert (seen["num_simulations"], seen["full_search_prob"]) == (cfg.num_simulations, 0.5)
+
+
 def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, monkeypatch):
     """The round in flight (its θ and the actors' RNG states), the replay, the learner and the evaluator are in
     the checkpoint: a resumed run ends bit-identical to one that never stopped."""
