@@ -224,18 +224,20 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
 @pytest.mark.slow  # a whole default run
 def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray, tmp_path):
     """The tic-tac-toe preset (Gumbel scale 3 in self-play) with --search gumbel at 8 simulations, in self-play and
-    in evaluation, seed 0: close to perfect play, not always all the way (the docs give the seeds), so the bars
-    leave that margin: games lost of the evaluation's 36 at 8 simulations, and losing moves over every line of perfect
-    play (every first move, both colours, every best reply) at 32."""
+    in evaluation, 50k positions, the learning rate cut to a tenth at 2,500 steps, seed 0: close to perfect play, not
+    always all the way (the docs give the seeds), so the bars leave that margin: games lost of the evaluation's 36 at
+    8 simulations, and losing moves over every line of perfect play (every first move, both colours, every best
+    reply) at 32."""
     s = alphazero.train(alphazero.Config(board_size=3, win_length=3, search="gumbel", num_simulations=8,
-                                         eval_simulations=8, seed=0, logger="none", quiet=True,
+                                         eval_simulations=8, total_frames=50_000, lr_milestones=(2500,),
+                                         eval_every=25_000, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["vs_minimax"]["losses"] <= 2 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9
     assert s["final_eval_win_rate_vs_random"] >= 0.7
     cfg = alphazero.Config(**saved_options(alphazero.Config, tmp_path / "run"))
     me = alphazero.eval_player(cfg, network_evaluator(read_network(str(tmp_path / "run"), 3)), 32, opening_moves=0)
-    assert Minimax(alphazero.make_game(cfg, 1)).every_line(me, np.random.default_rng(0))["losing_moves"] <= 4
+    assert Minimax(alphazero.make_game(cfg, 1)).every_line(me, np.random.default_rng(0))["losing_moves"] <= 2
 
 
 @pytest.mark.slow  # a whole default run
