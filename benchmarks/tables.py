@@ -591,8 +591,11 @@ def t_alphazero_search(*minutes: float, ran: str | None = None) -> Callable[[Mad
 
 
 def setting(r: dict) -> str:
-    """A benchmarks.alphazero_search row's variant with the options its --set added (ladder games aside)."""
+    """A benchmarks.alphazero_search row's variant with the options its --set added (ladder games aside), and its
+    evaluation simulations where they are not its training search's (a preset's, recorded since rows carry them)."""
     sets = {k: v for k, v in r.get("sets", {}).items() if k not in ("ladder_games", "eval_games")}
+    if r.get("eval_simulations", r.get("num_simulations")) != r.get("num_simulations"):
+        sets.setdefault("eval_simulations", r["eval_simulations"])
     extra = ", ".join(f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
                       for k, v in sets.items())
     return r["variant"] + (f"`, `{extra}" if extra else "")

@@ -101,3 +101,16 @@ def test_the_runs_table_shows_each_settings_latest_run_of_each_seed(monkeypatch)
     text = tables.t_alphazero_gumbel_runs(made)
     assert "+30 Elo" in text and "+40 Elo" in text and "+10 Elo" not in text and "seeds 0, 1" in text
     assert [r["date"] for _, used in made.files for r in used] == ["new", "new"]
+
+
+def test_a_search_rows_setting_names_its_evaluation_simulations_whether_set_or_the_presets():
+    """A preset that evaluates with more simulations than it trains with groups with the runs that --set them, not
+    with the rows made before the preset did."""
+    from benchmarks import tables
+
+    old = {"variant": "gumbel", "sets": {}, "num_simulations": 32}
+    forced = {"variant": "gumbel", "sets": {"eval_simulations": 128}, "num_simulations": 32}
+    preset = {"variant": "gumbel", "sets": {}, "num_simulations": 32, "eval_simulations": 128}
+    assert tables.setting(old) == "gumbel"
+    assert tables.setting(forced) == tables.setting(preset) == "gumbel`, `--eval-simulations 128"
+    assert tables.setting({**preset, "eval_simulations": 32}) == "gumbel"
