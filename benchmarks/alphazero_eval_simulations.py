@@ -45,7 +45,6 @@ def main(argv: list[str] | None = None) -> list[dict]:
     configure_process()
     from modules.az_network import network_evaluator, read_network
     from modules.mcts_ladder import rung_player
-    from modules.minimax import Minimax
     from recipes import alphazero
 
     rows = []
@@ -55,8 +54,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
             p.error(f"{run}: a {cfg.env} run; the ladder and perfect play are Gomoku's")
         evaluate = network_evaluator(read_network(run, cfg.board_size).eval())
         board = f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}"
-        if alphazero.make_game(cfg, 1).num_points <= 9:  # solved, as the evaluator's: every line, no sampling
-            solver = Minimax(alphazero.make_game(cfg, 1))
+        solver = alphazero.perfect_play(cfg)  # the evaluator's: every line of it, no sampling
+        if solver is not None:
             for sims in args.simulations:
                 t = time.perf_counter()
                 me = alphazero.eval_player(cfg, evaluate, sims, opening_moves=0)  # τ 0 / no Gumbel noise throughout

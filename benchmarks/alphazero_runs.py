@@ -37,7 +37,7 @@ def row(label: str, command: str, cfg, s: dict) -> dict:
         f"{cfg.board_size}x{cfg.board_size} k{cfg.win_length}"
     out = {"label": label, "board": board, "seed": cfg.seed,
            "search": cfg.search, "num_simulations": cfg.num_simulations,
-           "eval_simulations": cfg.eval_simulations or cfg.num_simulations, "frames": s["frames"],
+           "eval_simulations": cfg.evaluation_simulations(), "frames": s["frames"],
            "wall_s": s["wall_time_s"], "final_eval_win_rate_vs_random": s.get("final_eval_win_rate_vs_random"),
            "final_eval_win_rate_vs_mcts": s.get("final_eval_win_rate_vs_mcts"),
            "games": s.get("games"), "learner_steps": s.get("learner_steps"),

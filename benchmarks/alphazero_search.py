@@ -85,7 +85,7 @@ def run_variant(name: str, seed: int, minutes: float, board: tuple[int, int], ex
             "minutes": minutes,
             "options": {k: v for k, v in options.items() if k not in ("run_dir", "logger", "quiet")},
             "search": cfg.search, "num_simulations": cfg.num_simulations,
-            "eval_simulations": cfg.eval_simulations or cfg.num_simulations, "full_search_prob": cfg.full_search_prob,
+            "eval_simulations": cfg.evaluation_simulations(), "full_search_prob": cfg.full_search_prob,
             "fast_simulations": cfg.fast_simulations, "frames": s["frames"], "games": s["games"],
             "wall_s": s["wall_time_s"], "eval_s": round(sum(eval_s), 1), "learner_steps": s["learner_steps"],
             "final_anchored_elo": last.get("anchored_elo"), "final_anchored_elo_se": last.get("anchored_elo_se"),

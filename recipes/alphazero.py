@@ -229,6 +229,10 @@ class Config(LearningConfig):
         if self.fast_simulations == 0 and self.full_search_prob < 1:  # resolved here too
             self.fast_simulations = max(1, self.num_simulations // 4)
 
+    def evaluation_simulations(self) -> int:
+        """Simulations per move in evaluation games: --eval-simulations, or the training search's where it is 0."""
+        return self.eval_simulations or self.num_simulations
+
     def env_family(self) -> str:
         if self.env == "gomoku" and self.board_size <= 7:
             return "tic-tac-toe" if self.board_size <= 3 else "small-gomoku"
@@ -295,6 +299,11 @@ def initial_network(cfg: Config) -> AlphaZeroNet:
 
 
 # --- evaluation --------------------------------------------------------------------------------------------------
+def perfect_play(cfg: Config) -> Minimax | None:
+    """The solver of the run's board when it is small enough to solve (at most 9 points), else None."""
+    return Minimax(make_game(cfg, 1)) if make_game(cfg, 1).num_points <= 9 else None
+
+
 def eval_player(cfg: Config, evaluate, simulations: int, opening_moves: int | None = None):
     """A network (its MCTS evaluation function) as an evaluation player: the most visited move after
     ``simulations``, τ 1 for --eval-opening-moves, and the run's Go search rules (--pass-after, --settle)."""
@@ -350,12 +359,11 @@ class Evaluator:
         self.previous = copy.deepcopy(net.state_dict())  # the network of the last evaluation (at first: θ_0)
         self.elo = 0.0  # θ_0 is rated 0, as the book
         self.rng = np.random.default_rng(cfg.seed + 99_991)
-        self.sims = cfg.eval_simulations or cfg.num_simulations
+        self.sims = cfg.evaluation_simulations()
         self.sgf_dir, self.warned, self.evaluations = None, False, 0
-        small = make_game(cfg, 1).num_points <= 9
-        self.minimax = Minimax(make_game(cfg, 1)) if small else None
+        self.minimax = perfect_play(cfg)
         self._reachable = None
-        rungs = tuple(p for p in cfg.ladder if p > 0) if cfg.env == "gomoku" and not small else ()
+        rungs = tuple(p for p in cfg.ladder if p > 0) if cfg.env == "gomoku" and self.minimax is None else ()
         self.ladder = Ladder(lambda n: make_game(cfg, n), board_name(cfg.board_size, cfg.win_length), rungs,
                              cfg.ladder_games or cfg.eval_games, self.rng, leaves_per_round=cfg.leaves_per_round,
                              opening_moves=cfg.eval_opening_moves, calibration_games=cfg.ladder_calibration_games,

@@ -18,7 +18,6 @@ pytest.importorskip("ray")
 from envs.errors import ConfigError  # noqa: E402
 from modules.az_network import AlphaZeroNet, network_evaluator, read_network  # noqa: E402
 from modules.gtp import gnugo_path  # noqa: E402
-from modules.minimax import Minimax  # noqa: E402
 from recipes import alphazero, alphazero_gtp  # noqa: E402
 from recipes.common import ray_self_play  # noqa: E402
 from recipes.common.config import saved_options  # noqa: E402
@@ -237,7 +236,7 @@ def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray,
     assert s["final_eval_win_rate_vs_random"] >= 0.7
     cfg = alphazero.Config(**saved_options(alphazero.Config, tmp_path / "run"))
     me = alphazero.eval_player(cfg, network_evaluator(read_network(str(tmp_path / "run"), 3)), 32, opening_moves=0)
-    assert Minimax(alphazero.make_game(cfg, 1)).every_line(me, np.random.default_rng(0))["losing_moves"] <= 2
+    assert alphazero.perfect_play(cfg).every_line(me, np.random.default_rng(0))["losing_moves"] <= 2
 
 
 @pytest.mark.slow  # a whole default run
