@@ -31,6 +31,11 @@ from benchmarks.common import RESULTS, SCRATCH, append_rows, command_line, loada
 OUT = RESULTS / "alphazero_gumbel_runs.jsonl"
 
 
+def run_dir(label: str, seed: int) -> Path:
+    """Where the run of ``label`` and ``seed`` goes (benchmarks.tables finds its other rows by it)."""
+    return SCRATCH / "alphazero_runs" / f"{label.replace(' ', '_')}-seed{seed}"
+
+
 def row(label: str, command: str, cfg, s: dict) -> dict:
     """One run's row from its config and summary."""
     board = f"go {cfg.board_size}x{cfg.board_size}" if cfg.env == "go" else \
@@ -102,7 +107,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
     rows = []
     for seed in args.seeds:
         run_argv = [*recipe_argv, "--seed", str(seed), "--logger", "none", "--quiet",
-                    "--run-dir", str(SCRATCH / "alphazero_runs" / f"{args.label.replace(' ', '_')}-seed{seed}")]
+                    "--run-dir", str(run_dir(args.label, seed))]
         parsed = tyro.cli(alphazero.Config, args=run_argv)
         cfg = from_command_line(alphazero.Config, run_argv, parsed)
         r = row(args.label, command + " --seed <seed>", cfg, alphazero.train(cfg))

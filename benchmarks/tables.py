@@ -27,6 +27,7 @@ import textwrap
 from collections.abc import Callable
 from pathlib import Path
 
+from benchmarks.alphazero_runs import run_dir as alphazero_run_dir
 from benchmarks.common import RESULTS, ROOT, mean_sd as common_mean_sd
 from benchmarks.versus_commit import comparisons
 from recipes.common.solved import threshold
@@ -173,29 +174,34 @@ class Made:
     def __init__(self):
         self.files: list[tuple[str, dict]] = []
         self.groups: list[str] = []  # many files of one pattern, named once
+        self.commands: dict[str, str] = {}  # a file's rows' commands in one pattern, where they are many
 
-    def add(self, name: str, data: dict | list) -> None:
+    def add(self, name: str, data: dict | list, command: str = "") -> None:
         """A JSON file's data, or the rows of a JSON-lines file that the table uses (each carries its own
-        command, date, commit and machine)."""
+        command, date, commit and machine); ``command``: the pattern of many rows' commands, named instead."""
         if name not in [n for n, _ in self.files]:
             self.files.append((name, data if isinstance(data, list) else [data]))
+            if command:
+                self.commands[name] = command
 
     @staticmethod
-    def how(rows: list[dict]) -> str:
+    def how(rows: list[dict], command: str = "") -> str:
         """The command(s) and date(s) of a file's data, or where it was transcribed from (its commit and machine
-        are in the file)."""
+        are in the file); ``command`` names the commands by their pattern."""
         def distinct(key: str, show: Callable[[object], str | None]) -> list[str]:
             return [t for t in dict.fromkeys(show(r.get(key)) for r in rows) if t]
 
         sources = distinct("source", lambda s: s if isinstance(s, str) else None)  # "transcribed from README at …"
-        commands = distinct("command", lambda c: f"`{c}`" if c and str(c).startswith("python") else None)
+        commands = [f"`{command}`"] if command else \
+            distinct("command", lambda c: f"`{c}`" if c and str(c).startswith("python") else None)
         dates = distinct("date", lambda d: str(d)[:10] if d else None)
         return ", ".join(p for p in [" and ".join(commands), ", ".join(dates), *sources] if p)
 
     def line(self, prefix: str, short: bool = False) -> str:
         """The line under a table; ``short`` (the README, read first): the files only, their commands and dates
         being on the documentation's pages and in the files."""
-        parts = [f"[{name}]({prefix}{name})" + ("" if short or not (how := self.how(rows)) else f" ({how})")
+        parts = [f"[{name}]({prefix}{name})"
+                 + ("" if short or not (how := self.how(rows, self.commands.get(name, ""))) else f" ({how})")
                  for name, rows in self.files] + self.groups
         text = "Made by `python -m benchmarks.tables` from " + ("; " if not short else ", ").join(parts) + "."
         if short:
@@ -659,12 +665,45 @@ def t_alphazero_gumbel_runs(made: Made) -> str:
     return table(["Board", "Setting", "Seeds", "Final network, seed by seed", "wall"], out)
 
 
-def t_alphazero_curve(label: str) -> Callable[[Made], str]:
-    """One Gomoku run of benchmarks.alphazero_runs under ``label``, evaluation by evaluation: its whole wall time,
-    positions, anchored Elo and win rates against the ladder's rungs."""
+def t_alphazero_every_line(made: Made) -> str:
+    """Tic-tac-toe settings of benchmarks.alphazero_runs whose final networks benchmarks.alphazero_eval_simulations
+    played against every line of perfect play: the losing moves at each simulation count, seed by seed (a run's
+    latest row per count)."""
+    runs_name, lines_name = "alphazero_gumbel_runs.jsonl", "alphazero_eval_simulations.jsonl"
+    lines = {}  # (run directory, simulations) → its latest row
+    for r in load_rows(lines_name):
+        if r.get("opponent") == "perfect play, every line":
+            lines[os.path.normpath(r["run_dir"]), r["simulations"]] = r
+    sims = sorted({k[1] for k in lines})
+    runs_used, lines_used, out = [], [], []
+    rows = [r for r in load_rows(runs_name) if r["board"] == "3x3 k3"]
+    for label in dict.fromkeys(r["label"] for r in rows):
+        latest = {r["seed"]: r for r in rows if r["label"] == label}
+        where = {seed: os.path.normpath(os.path.relpath(alphazero_run_dir(label, seed), ROOT)) for seed in latest}
+        found = {(seed, n): lines[where[seed], n] for seed in latest for n in sims if (where[seed], n) in lines}
+        seeds = sorted({seed for seed, _ in found})
+        if not seeds:
+            continue
+        runs_used += [latest[seed] for seed in seeds]
+        lines_used += list(found.values())
+        cells = []
+        for n in sims:
+            got = {seed: found[seed, n]["losing_moves"] for seed in seeds if (seed, n) in found}
+            bad = [f"{k} on seed {seed}" for seed, k in got.items() if k]
+            cells.append("—" if not got else ", ".join(bad) if bad else "none")
+        out.append([label, seed_span(seeds), *cells])
+    made.add(runs_name, runs_used)
+    made.add(lines_name, lines_used, "python -m benchmarks.alphazero_eval_simulations <a setting's run directories> "
+             "--simulations " + " ".join(map(str, sims)))
+    return table(["Setting", "Seeds", *(f"losing moves at {n} simulations" for n in sims)], out)
+
+
+def t_alphazero_curve(*labels: str) -> Callable[[Made], str]:
+    """Gomoku runs of benchmarks.alphazero_runs under ``labels``, seed by seed and evaluation by evaluation: the
+    whole wall time, positions, anchored Elo and win rates against the ladder's rungs."""
     def make(made: Made) -> str:
         name = "alphazero_gumbel_runs.jsonl"
-        rows = [r for r in load_rows(name) if r["label"] == label]
+        rows = [r for r in load_rows(name) if r["label"] in labels]
         made.add(name, rows)
         out = []
         for r in sorted(rows, key=lambda r: r["seed"]):
@@ -906,7 +945,8 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "alphazero_search_caps": t_alphazero_search(5, ran="gumbel-caps"),
     "alphazero_goal_6x6": t_alphazero_search(18, 18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
-    "alphazero_goal_8x8": t_alphazero_curve("8×8, Gumbel, 90 minutes"),
+    "alphazero_every_line": t_alphazero_every_line,
+    "alphazero_goal_8x8": t_alphazero_curve("8×8, Gumbel, 90 minutes", "8×8, Gumbel, 45 minutes"),
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),

@@ -4,6 +4,7 @@ batched tree of modules/mcts.py: the same descents, expansions and backups, othe
     out = gumbel_search(tree, evaluate, 16, rng)   # a fresh tree per move (no tree reuse)
     out.action     # (B,) the move to play: what Sequential Halving left at the root
     out.policy     # (B, A) π' = softmax(logits + σ(completed Q)), the policy target
+    out.value      # (B,) Σ_a π'(a) · completed Q(a), the improved policy's value at the root
 
 Root: g(a) ~ Gumbel(0, scale) for every legal action; the m = min(max_considered, legal) actions with the largest
 g(a) + logits(a) are considered (a sample without replacement from the prior). Sequential Halving spends the
@@ -37,6 +38,7 @@ NEVER = np.iinfo(np.int64).max // 2  # a phase start no simulation reaches
 class GumbelOut:
     action: np.ndarray  # (B,) the move the search chose (−1 where the root is over)
     policy: np.ndarray  # (B, A) the improved policy π' over the root's legal actions
+    value: np.ndarray  # (B,) Σ π' · completed Q: the root's value under π', for the player to move (0 where over)
 
 
 def logits_of(prior: np.ndarray) -> np.ndarray:
@@ -171,16 +173,17 @@ class _Root:
     def result(self, tree: mcts.Tree, games: np.ndarray) -> GumbelOut:
         """The move: the best scored of the most visited actions still kept; π' from the root's statistics."""
         B, A = tree.num_games, tree.prior.shape[2]
-        action, policy = np.full(B, -1, np.int64), np.zeros((B, A), np.float32)
+        action, policy, value = np.full(B, -1, np.int64), np.zeros((B, A), np.float32), np.zeros(B, np.float32)
         if len(games):
             kept = self.kept[games]
             n = np.where(kept, tree.visits[games, 0], -1)
             most = kept & (n == n.max(-1, keepdims=True))
             action[games] = np.where(most, self.scores(tree, games), -np.inf).argmax(-1)
-            policy[games] = improved_policy(tree.visits[games, 0], tree.value_sum[games, 0], tree.prior[games, 0],
-                                            tree.node_value[games, 0], tree.legal[games, 0], self.c_visit,
-                                            self.c_scale)
-        return GumbelOut(action, policy)
+            n, w, p, v = (tree.visits[games, 0], tree.value_sum[games, 0], tree.prior[games, 0],
+                          tree.node_value[games, 0])
+            policy[games] = improved_policy(n, w, p, v, tree.legal[games, 0], self.c_visit, self.c_scale)
+            value[games] = (policy[games] * completed_q(n, w, p, v)).sum(-1)
+        return GumbelOut(action, policy, value)
 
 
 def gumbel_search(tree: mcts.Tree, evaluate, num_simulations, rng: np.random.Generator, *,

@@ -16,6 +16,16 @@ Playout cap randomisation (KataGo): each move of each game is a full search (``n
 probability ``full_search_prob``, else a fast one (``fast_simulations``, no noise) that only moves the game on. Every
 position is stored, its z trains the value; policy_weight is 1 for full-search positions and 0 for the others,
 whose π the loss leaves out (modules/az_loss.py).
+
+``random_moves`` k > 0: the first k moves of every game are uniformly random legal moves instead of the search's;
+their positions are still searched and stored (π from the search, z from the game), so openings that a sharp policy
+never plays are played and learned.
+
+The value target is the game's outcome z (the book's), or with ``search_value_weight`` λ > 0 the mix
+(1 − λ) · z + λ · v, v the root search's value of the move's position (Gumbel: Σ π' · completed Q, the improved
+policy's value; PUCT: the root's mean value W / N), both for the player to move. z is the outcome of the noisy
+self-play that followed, v what the search expected from there: a position whose only good reply self-play's noise
+often misses has a z that flatters the side that threatened it, and v corrects it.
 """
 
 from __future__ import annotations
@@ -67,8 +77,8 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                opening_moves: int = 16, resignation: Resignation | None = None, sgf_games: int = 1,
                names=("black", "white"), pass_after: int = 0, settle: bool = False, search: str = "puct",
                max_considered: int = gumbel.MAX_CONSIDERED, gumbel_scale: float = gumbel.GUMBEL_SCALE,
-               full_search_prob: float = 1.0,
-               fast_simulations: int = 0) -> SelfPlayGames:
+               full_search_prob: float = 1.0, fast_simulations: int = 0,
+               search_value_weight: float = 0.0, random_moves: int = 0) -> SelfPlayGames:
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
     if search not in ("puct", "gumbel"):
         raise ValueError(f"search must be puct or gumbel, got {search!r}")
@@ -79,7 +89,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     may_resign = ~(rng.random(B) < resignation.playout_fraction) if resign else np.zeros(B, bool)
     lowest = np.full((B, 2), np.inf)  # lowest root value after after_moves, per game and colour (0 black, 1 white)
     resigned = np.zeros(B, bool)
-    record = {"stones": [], "pi": [], "game": [], "to_play": [], "full": []}
+    record = {"stones": [], "pi": [], "game": [], "to_play": [], "full": [], "v": []}
     while not game.done.all():
         live = ~game.done
         full = rng.random(B) < full_search_prob if full_search_prob < 1 else np.ones(B, bool)
@@ -89,7 +99,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
             tree = mcts.new_tree(game, num_simulations + leaves_per_round + 2, pass_after, settle)
             out = gumbel.gumbel_search(tree, evaluate, sims, rng, max_considered=max_considered,
                                        gumbel_scale=gumbel_scale, leaves_per_round=leaves_per_round)
-            pi, actions = out.policy[g], out.action
+            pi, actions, v = out.policy[g], out.action, out.value[g]
         else:
             for b in np.flatnonzero(live & (tree.num_nodes + num_simulations + leaves_per_round + 1 > capacity)):
                 mcts.reset_game(tree, b, game.take([b]))  # tree reuse would overflow: search this move afresh
@@ -97,13 +107,17 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
                         noise_games=full)
             visits = tree.root_visits()[g].astype(np.float32)
             pi = visits / np.maximum(visits.sum(-1, keepdims=True), 1)
+            v = tree.root_value()[g]
             actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
+        if random_moves and (r := np.flatnonzero(live & (game.move_count < random_moves))).size:
+            actions[r] = game.take(r).random_actions(rng)  # an opening move at random, not the search's
         c = game.to_play[g]
         record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))
         record["pi"].append(pi)
         record["game"].append(g)
         record["to_play"].append(c)
         record["full"].append(full[g])
+        record["v"].append(v)
         if resign:
             value = tree.root_value()
             late = live & (game.move_count >= resignation.after_moves)
@@ -123,7 +137,9 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     order = np.argsort(games, kind="stable")  # game by game, each in move order
     to_play = np.concatenate(record["to_play"])[order]
     z = (winners[games[order]] * to_play).astype(np.float32)
-    stones, pi, full = (np.concatenate(record[k])[order] for k in ("stones", "pi", "full"))
+    stones, pi, full, v = (np.concatenate(record[k])[order] for k in ("stones", "pi", "full", "v"))
+    if search_value_weight > 0:  # the value target: (1 − λ) z + λ v
+        z = ((1 - search_value_weight) * z + search_value_weight * v).astype(np.float32)
     weight = full if full_search_prob < 1 else None  # without playout caps every π is a target
     out = SelfPlayGames(positions(stones, to_play == 1, pi, z, weight), winners, game.move_count.copy(), resigned,
                         [game.sgf(b, *names) for b in range(min(sgf_games, B))])  # a resigned game's RE is B+R/W+R

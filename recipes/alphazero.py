@@ -123,8 +123,9 @@ class Config(LearningConfig):
     Gumbel AlphaZero's (Danihelka et al. 2022; modules/gumbel.py): Gumbel-Top-k root actions, Sequential Halving of
     the simulations, π = softmax(logits + σ(completed Q)), deterministic interior selection, a fresh tree per move;
     in self-play, evaluation and GTP games. The CPU presets take gumbel, which learned far more per wall-clock minute
-    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play (gumbel's
-    sometimes did, less often at the preset's --gumbel-scale 3); the book presets keep the book's puct"""
+    than puct on Gomoku 6×6, except tic-tac-toe's, where puct's networks never lost to perfect play at the preset's
+    25k positions (gumbel's at 8 simulations did not either, given --random-opening-moves 1 --total-frames 50000
+    --lr-milestones 2500); the book presets keep the book's puct"""
     max_considered_actions: int = 16
     """gumbel: root actions sampled for Sequential Halving (the paper's and mctx's 16)"""
     gumbel_scale: float = 1.0
@@ -137,6 +138,14 @@ class Config(LearningConfig):
     (1: every move is a full search, as the book)"""
     fast_simulations: int = 0
     """simulations of a fast-search move when --full-search-prob < 1 (0: a quarter of --num-simulations)"""
+    search_value_weight: float = 0.0
+    """λ of the value target (1 − λ) · z + λ · v: z the game's outcome, v the root search's value of the position
+    (gumbel: Σ π' · completed Q; puct: the root's mean W / N); z is what the noisy self-play that followed did, v what
+    the search expected (0: z alone, the book's; modules/self_play.py)"""
+    random_opening_moves: int = 0
+    """self-play: the first k moves of every game are uniformly random legal moves (their positions still train: π
+    from the search, z from the game), so the openings a sharp policy never plays are learned too (0: none, the
+    book's)"""
     dirichlet_epsilon: float = 0.25
     """ε of the Dirichlet noise mixed into the root prior in self-play (0: none)"""
     dirichlet_alpha: float = 0.03
@@ -254,7 +263,9 @@ class Config(LearningConfig):
             raise ConfigError("gumbel_scale", self.gumbel_scale, "must be a finite number >= 0")
         check_unit(self, "dirichlet_epsilon")
         check_unit(self, "full_search_prob", open_low=True)
+        check_unit(self, "search_value_weight")
         check_int(self, "fast_simulations", lo=0)
+        check_int(self, "random_opening_moves", lo=0)
         if self.full_search_prob < 1 and not 1 <= self.fast_simulations <= self.num_simulations:
             raise ConfigError("fast_simulations", self.fast_simulations, f"must be in 1..{self.num_simulations} "
                               "(--num-simulations) with --full-search-prob below 1")

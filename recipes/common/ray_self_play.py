@@ -62,7 +62,9 @@ class SelfPlayWorker:
                          pass_after=cfg.pass_after, settle=cfg.settle, search=cfg.search,
                          max_considered=cfg.max_considered_actions, gumbel_scale=cfg.gumbel_scale,
                          full_search_prob=cfg.full_search_prob,
-                         fast_simulations=cfg.fast_simulations, names=(f"actor{self.index}", f"actor{self.index}"))
+                         fast_simulations=cfg.fast_simulations, search_value_weight=cfg.search_value_weight,
+                         random_moves=cfg.random_opening_moves,
+                         names=(f"actor{self.index}", f"actor{self.index}"))
         self.busy_s += time.perf_counter() - t0
         self.positions += out.positions.shape[0]
         return out, self.state_dict()

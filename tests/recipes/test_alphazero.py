@@ -63,12 +63,14 @@ def test_gumbel_search_and_playout_caps_are_one_option_each(local_ray, tmp_path)
 
 
 def test_a_self_play_actor_passes_the_search_options_on(local_ray, monkeypatch):
-    """What the actor hands play_games is what the run asked for (Gumbel's scale and considered actions, caps)."""
+    """What the actor hands play_games is what the run asked for (Gumbel's scale and considered actions, caps, the
+    value target's mix, random opening moves)."""
     import ray
 
     from modules.self_play import Resignation
 
-    cfg = alphazero.Config(**SMOKE, search="gumbel", gumbel_scale=2.5, max_considered_actions=4, full_search_prob=0.5)
+    cfg = alphazero.Config(**SMOKE, search="gumbel", gumbel_scale=2.5, max_considered_actions=4, full_search_prob=0.5,
+                           search_value_weight=0.5, random_opening_moves=2)
     seen = {}
 
     def spy(game, evaluate, **kwargs):
@@ -81,6 +83,7 @@ def test_a_self_play_actor_passes_the_search_options_on(local_ray, monkeypatch):
         worker.play([ray.put(worker.net.state_dict())], Resignation(), worker.state_dict())
     assert (seen["search"], seen["gumbel_scale"], seen["max_considered"]) == ("gumbel", 2.5, 4)
     assert (seen["num_simulations"], seen["full_search_prob"]) == (cfg.num_simulations, 0.5)
+    assert (seen["search_value_weight"], seen["random_moves"]) == (0.5, 2)
 
 
 def test_crash_then_resume_equals_the_uninterrupted_run(local_ray, tmp_path, monkeypatch):
@@ -182,6 +185,8 @@ def test_the_gtp_engine_takes_a_book_go_checkpoint(tmp_path):
     (["--full-search-prob", "0.25", "--num-simulations", "8", "--fast-simulations", "9"], "--fast-simulations"),
     (["--max-considered-actions", "0"], "--max-considered-actions"),
     (["--gumbel-scale", "-1"], "--gumbel-scale"),
+    (["--search-value-weight", "1.5"], "--search-value-weight"),
+    (["--random-opening-moves", "-1"], "--random-opening-moves"),
 ])
 def test_bad_options_are_one_line_and_exit_2(argv, option, monkeypatch, capsys):
     code, out, err = run_main("alphazero", [*argv, "--logger", "none"], monkeypatch, capsys)
@@ -220,23 +225,23 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
     assert s["final_eval_win_rate_vs_random"] >= 0.7  # a perfect player draws some games against a random one
 
 
-@pytest.mark.slow  # a whole default run
-def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations(local_ray, tmp_path):
+@pytest.mark.slow  # a whole run
+def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations_never_loses_to_perfect_play(local_ray, tmp_path):
     """The tic-tac-toe preset (Gumbel scale 3 in self-play) with --search gumbel at 8 simulations, in self-play and
-    in evaluation, 50k positions, the learning rate cut to a tenth at 2,500 steps, seed 0: close to perfect play, not
-    always all the way (the docs give the seeds), so the bars leave that margin: games lost of the evaluation's 36 at
-    8 simulations, and losing moves over every line of perfect play (every first move, both colours, every best
-    reply) at 32."""
+    in evaluation, a random first move in every self-play game, 50k positions, the learning rate cut to a tenth at
+    2,500 steps, seed 0: no game of the evaluation's 36 lost, and no losing move over every line of perfect play
+    (every first move, both colours, every best reply) at 8 simulations. Seeds 0-15 did the same (the docs'
+    tables); without the random first move seeds 3 and 6 made losing moves, so the test can fail."""
     s = alphazero.train(alphazero.Config(board_size=3, win_length=3, search="gumbel", num_simulations=8,
-                                         eval_simulations=8, total_frames=50_000, lr_milestones=(2500,),
-                                         eval_every=25_000, seed=0, logger="none", quiet=True,
+                                         eval_simulations=8, random_opening_moves=1, total_frames=50_000,
+                                         lr_milestones=(2500,), eval_every=25_000, seed=0, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
-    assert s["vs_minimax"]["losses"] <= 2 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
+    assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9
     assert s["final_eval_win_rate_vs_random"] >= 0.7
     cfg = alphazero.Config(**saved_options(alphazero.Config, tmp_path / "run"))
-    me = alphazero.eval_player(cfg, network_evaluator(read_network(str(tmp_path / "run"), 3)), 32, opening_moves=0)
-    assert alphazero.perfect_play(cfg).every_line(me, np.random.default_rng(0))["losing_moves"] <= 2
+    me = alphazero.eval_player(cfg, network_evaluator(read_network(str(tmp_path / "run"), 3)), 8, opening_moves=0)
+    assert alphazero.perfect_play(cfg).every_line(me, np.random.default_rng(0))["losing_moves"] == 0
 
 
 @pytest.mark.slow  # a whole default run
