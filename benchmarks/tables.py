@@ -670,17 +670,18 @@ def t_alphazero_every_line(made: Made) -> str:
     played against every line of perfect play: the losing moves at each simulation count, seed by seed (a run's
     latest row per count)."""
     runs_name, lines_name = "alphazero_gumbel_runs.jsonl", "alphazero_eval_simulations.jsonl"
-    lines = {}  # (run directory, simulations) → its latest row
+    lines = {}  # (run directory relative to the project, simulations) → its latest row
     for r in load_rows(lines_name):
         if r.get("opponent") == "perfect play, every line":
-            lines[os.path.normpath(r["run_dir"]), r["simulations"]] = r
+            lines[os.path.relpath(ROOT / r["run_dir"], ROOT), r["simulations"]] = r
     sims = sorted({k[1] for k in lines})
     runs_used, lines_used, out = [], [], []
     rows = [r for r in load_rows(runs_name) if r["board"] == "3x3 k3"]
     for label in dict.fromkeys(r["label"] for r in rows):
         latest = {r["seed"]: r for r in rows if r["label"] == label}
-        where = {seed: os.path.normpath(os.path.relpath(alphazero_run_dir(label, seed), ROOT)) for seed in latest}
-        found = {(seed, n): lines[where[seed], n] for seed in latest for n in sims if (where[seed], n) in lines}
+        where = {seed: os.path.relpath(alphazero_run_dir(label, seed), ROOT) for seed in latest}
+        found = {(seed, n): lines[where[seed], n] for seed in latest for n in sims
+                 if (where[seed], n) in lines and lines[where[seed], n]["date"] >= latest[seed]["date"]}  # this run's
         seeds = sorted({seed for seed, _ in found})
         if not seeds:
             continue
@@ -946,7 +947,7 @@ TABLES: dict[str, Callable[[Made], str]] = {
     "alphazero_goal_6x6": t_alphazero_search(18, 18.5),
     "alphazero_gumbel_runs": t_alphazero_gumbel_runs,
     "alphazero_every_line": t_alphazero_every_line,
-    "alphazero_goal_8x8": t_alphazero_curve("8×8, Gumbel, 90 minutes", "8×8, Gumbel, 45 minutes"),
+    "alphazero_goal_8x8": t_alphazero_curve("8×8, Gumbel, 90 minutes", "8×8, Gumbel, 30 minutes"),
     "distributed_scaling": t_distributed_scaling(),
     "distributed_scaling_300k": t_distributed_scaling(300_000),
     "distributed_scaling_1m": t_distributed_scaling(1_000_000),

@@ -17,7 +17,8 @@ probability ``full_search_prob``, else a fast one (``fast_simulations``, no nois
 position is stored, its z trains the value; policy_weight is 1 for full-search positions and 0 for the others,
 whose π the loss leaves out (modules/az_loss.py).
 
-``random_moves`` k > 0: the first k moves of every game are uniformly random legal moves instead of the search's;
+``random_moves`` k > 0: the first k moves of every game are uniformly random among the root's legal moves (those the
+search may play) instead of the search's choice;
 their positions are still searched and stored (π from the search, z from the game), so openings that a sharp policy
 never plays are played and learned.
 
@@ -82,6 +83,9 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
     """Plays every game of ``game`` (a fresh batch) to its end; returns its positions and outcomes."""
     if search not in ("puct", "gumbel"):
         raise ValueError(f"search must be puct or gumbel, got {search!r}")
+    if not 0 <= search_value_weight <= 1 or random_moves < 0:
+        raise ValueError(f"search_value_weight must be in [0, 1] and random_moves >= 0, got {search_value_weight!r} "
+                         f"and {random_moves!r}")
     B, N = game.num_games, game.size
     capacity = 2 * num_simulations + 2 * leaves_per_round + 2  # kept subtree + this move's simulations
     tree = mcts.new_tree(game, capacity, pass_after, settle)
@@ -110,7 +114,10 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
             v = tree.root_value()[g]
             actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
         if random_moves and (r := np.flatnonzero(live & (game.move_count < random_moves))).size:
-            actions[r] = game.take(r).random_actions(rng)  # an opening move at random, not the search's
+            legal = tree.legal[r, 0]
+            legal = np.where(legal.any(-1, keepdims=True), legal, game.take(r).legal_mask())  # a root not searched
+            u = np.where(legal, rng.random(legal.shape), -1.0)
+            actions[r] = u.argmax(-1)  # uniform over the moves the search may play (Go: its pass rules), not its pick
         c = game.to_play[g]
         record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))
         record["pi"].append(pi)

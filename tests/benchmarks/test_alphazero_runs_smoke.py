@@ -115,27 +115,3 @@ def test_a_search_rows_setting_names_its_evaluation_simulations_whether_set_or_t
     assert tables.setting(forced) == tables.setting(preset) == "gumbel`, `--eval-simulations 128"
     assert tables.setting({**preset, "eval_simulations": 32}) == "gumbel"
 
-
-def test_the_every_line_table_finds_each_runs_rows_by_its_directory(monkeypatch):
-    """A tic-tac-toe setting's row per seed, and alphazero_eval_simulations' rows for its run directories (the
-    latest per simulation count): the losing moves seed by seed; settings without such rows are left out."""
-    from benchmarks import tables
-
-    def run(label, seed):
-        return {"label": label, "board": "3x3 k3", "seed": seed, "command": "python -m recipes.alphazero",
-                "date": "d"}
-
-    def line(label, seed, sims, losing, date="d"):
-        where = str(alphazero_runs.run_dir(label, seed).relative_to(tables.ROOT))
-        return {"run_dir": where, "simulations": sims, "losing_moves": losing, "positions": 300,
-                "opponent": "perfect play, every line", "command": "python -m benchmarks.x", "date": date}
-
-    files = {"alphazero_gumbel_runs.jsonl": [run("a", 0), run("a", 1), run("b", 0)],
-             "alphazero_eval_simulations.jsonl": [line("a", 0, 8, 5, "old"), line("a", 0, 8, 0), line("a", 1, 8, 2),
-                                                  line("a", 1, 32, 0), {"run_dir": "x", "rung": 1000}]}
-    monkeypatch.setattr(tables, "load_rows", lambda name: files[name])
-    made = tables.Made()
-    text = tables.t_alphazero_every_line(made).splitlines()
-    assert text[0] == "| Setting | Seeds | losing moves at 8 simulations | losing moves at 32 simulations |"
-    assert text[2:] == ["| a | seeds 0, 1 | 2 on seed 1 | none |"]  # seed 0's old row replaced; b has no rows
-    assert "<a setting's run directories> --simulations 8 32" in made.line("results/")

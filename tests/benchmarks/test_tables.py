@@ -80,3 +80,31 @@ def test_a_region_inside_a_list_item_keeps_its_indentation():
     text = "- an item:\n\n  <!-- generated: a -->\n  <!-- /generated: a -->\n- next\n"
     assert tables.fill(text, lambda n: "| x |\n|---|") == (
         "- an item:\n\n  <!-- generated: a -->\n\n  | x |\n  |---|\n\n  <!-- /generated: a -->\n- next\n")
+
+
+def test_the_every_line_table_finds_each_runs_rows_by_its_directory(monkeypatch):
+    """A tic-tac-toe setting's row per seed, and alphazero_eval_simulations' rows for its run directories (the
+    latest per simulation count, made after the run): the losing moves seed by seed; settings without such rows are
+    left out."""
+    from benchmarks.alphazero_runs import run_dir
+
+    def run(label, seed, date="2"):
+        return {"label": label, "board": "3x3 k3", "seed": seed, "command": "python -m recipes.alphazero",
+                "date": date}
+
+    def line(label, seed, sims, losing, date="3", absolute=False):
+        where = run_dir(label, seed) if absolute else run_dir(label, seed).relative_to(tables.ROOT)
+        return {"run_dir": str(where), "simulations": sims, "losing_moves": losing, "positions": 300,
+                "opponent": "perfect play, every line", "command": "python -m benchmarks.x", "date": date}
+
+    files = {"alphazero_gumbel_runs.jsonl": [run("a", 0), run("a", 1), run("b", 0), run("c", 0, "5")],
+             "alphazero_eval_simulations.jsonl": [
+                 line("a", 0, 8, 5, "2"), line("a", 0, 8, 0), line("a", 1, 8, 2, absolute=True),
+                 line("a", 1, 32, 0), line("c", 0, 8, 1, "4"), {"run_dir": "x", "rung": 1000}]}
+    monkeypatch.setattr(tables, "load_rows", lambda name: files[name])
+    made = tables.Made()
+    text = tables.t_alphazero_every_line(made).splitlines()
+    assert text[0] == "| Setting | Seeds | losing moves at 8 simulations | losing moves at 32 simulations |"
+    # seed 0's older row replaced; b has no rows; c's row is of an earlier run in that directory
+    assert text[2:] == ["| a | seeds 0, 1 | 2 on seed 1 | none |"]
+    assert "<a setting's run directories> --simulations 8 32" in made.line("results/")

@@ -229,12 +229,12 @@ def test_tic_tac_toe_from_scratch_never_loses_against_perfect_play(local_ray, tm
 def test_tic_tac_toe_from_scratch_with_gumbel_search_at_8_simulations_never_loses_to_perfect_play(local_ray, tmp_path):
     """The tic-tac-toe preset (Gumbel scale 3 in self-play) with --search gumbel at 8 simulations, in self-play and
     in evaluation, a random first move in every self-play game, 50k positions, the learning rate cut to a tenth at
-    2,500 steps, seed 0: no game of the evaluation's 36 lost, and no losing move over every line of perfect play
-    (every first move, both colours, every best reply) at 8 simulations. Seeds 0-15 did the same (the docs'
-    tables); without the random first move seeds 3 and 6 made losing moves, so the test can fail."""
+    2,500 steps: no game of the evaluation's 36 lost, and no losing move over every line of perfect play (every
+    first move, both colours, every best reply) at 8 simulations. Seed 3, one that without the random first move
+    lost to perfect play (the docs' every-line table)."""
     s = alphazero.train(alphazero.Config(board_size=3, win_length=3, search="gumbel", num_simulations=8,
                                          eval_simulations=8, random_opening_moves=1, total_frames=50_000,
-                                         lr_milestones=(2500,), eval_every=25_000, seed=0, logger="none", quiet=True,
+                                         lr_milestones=(2500,), eval_every=25_000, seed=3, logger="none", quiet=True,
                                          run_dir=str(tmp_path / "run")))
     assert s["vs_minimax"]["losses"] == 0 and sum(s["vs_minimax"].values()) == 36, s["vs_minimax"]
     assert s["value_sign_agreement"] >= 0.9

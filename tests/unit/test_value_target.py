@@ -65,6 +65,17 @@ def test_the_value_target_mixes_the_outcome_with_the_searchs_value(monkeypatch, 
     np.testing.assert_allclose(play(0.25).positions["z"].numpy(), 0.75 * z + 0.25 * v, atol=1e-6)
 
 
+@pytest.mark.parametrize("search", ["puct", "gumbel"])
+def test_the_searchs_value_is_for_the_player_to_move(search):
+    """A decided game's last position is one where the mover wins with its move (tic-tac-toe on 4×4, k 3): stored
+    with λ = 1, its target (the search's value, the search having found the win) is positive for that mover."""
+    out = play_games(Gomoku(24, 4, 3), mcts.uniform_evaluator, num_simulations=12, search=search,
+                     rng=np.random.default_rng(0), search_value_weight=1.0)
+    last = np.cumsum(out.lengths) - 1
+    won = out.winners != 0
+    assert won.sum() > 12 and out.positions["z"].numpy()[last[won]].mean() > 0.25
+
+
 def test_random_opening_moves_are_uniform_and_only_the_first_k_are():
     """With random_moves 1 the first move of each game is uniformly random and the rest are the search's (Gumbel
     at scale 0 with a uniform network is deterministic, so one first move gives one second move); every position is
@@ -85,3 +96,28 @@ def test_random_opening_moves_are_uniform_and_only_the_first_k_are():
     assert all(len(set(second[first == a])) == 1 for a in range(9))  # the second move: the search's
     first, _ = first_two(0)
     assert len(set(first)) == 1
+
+
+def test_random_opening_moves_with_the_books_search_and_its_tree_reuse():
+    """PUCT keeps the subtree below the move played; after random moves it starts afresh where that child was never
+    expanded. Two random moves: both vary, every game ends, every position is stored."""
+    def first_points_first(states):  # a prior sharp on the lowest free point: the search's moves hardly vary
+        p, v = mcts.uniform_evaluator(states)
+        p = p * np.exp(-3.0 * np.arange(p.shape[1]))
+        return p / p.sum(-1, keepdims=True), v
+
+    out = play_games(Gomoku(64, 3, 3), first_points_first, num_simulations=8, rng=np.random.default_rng(2),
+                     random_moves=2, opening_moves=0, dirichlet=None)  # τ 0, no root noise
+    assert out.positions.shape[0] == int(out.lengths.sum()) and (out.lengths >= 5).all()
+    start = np.concatenate([[0], np.cumsum(out.lengths)[:-1]])
+    boards = (out.positions["stones"][:, 0].reshape(out.positions.shape[0], -1).numpy() != 0)
+    first = boards[start + 1].argmax(-1)
+    second = (boards[start + 2] & ~boards[start + 1]).argmax(-1)
+    assert len(set(first)) >= 6 and len(set(second)) >= 6
+
+
+def test_bad_targets_and_random_moves_are_refused():
+    for kwargs in ({"search_value_weight": 1.5}, {"random_moves": -1}):
+        with pytest.raises(ValueError, match="search_value_weight must be in"):
+            play_games(Gomoku(2, 3, 3), mcts.uniform_evaluator, num_simulations=4, rng=np.random.default_rng(0),
+                       **kwargs)
