@@ -18,9 +18,8 @@ position is stored, its z trains the value; policy_weight is 1 for full-search p
 whose π the loss leaves out (modules/az_loss.py).
 
 ``random_moves`` k > 0: the first k moves of every game are uniformly random among the root's legal moves (those the
-search may play) instead of the search's choice;
-their positions are still searched and stored (π from the search, z from the game), so openings that a sharp policy
-never plays are played and learned.
+search may play) instead of the search's choice; their positions are still searched and stored (π from the search, z
+from the game), so openings that a sharp policy never plays are played and learned.
 
 The value target is the game's outcome z (the book's), or with ``search_value_weight`` λ > 0 the mix
 (1 − λ) · z + λ · v, v the root search's value of the move's position (Gumbel: Σ π' · completed Q, the improved
@@ -114,9 +113,7 @@ def play_games(game: BatchedBoard, evaluate, *, num_simulations: int, rng: np.ra
             v = tree.root_value()[g]
             actions = mcts.select_actions(tree, mcts.temperature_schedule(game.move_count, opening_moves), rng)
         if random_moves and (r := np.flatnonzero(live & (game.move_count < random_moves))).size:
-            legal = tree.legal[r, 0]
-            legal = np.where(legal.any(-1, keepdims=True), legal, game.take(r).legal_mask())  # a root not searched
-            u = np.where(legal, rng.random(legal.shape), -1.0)
+            u = np.where(tree.legal[r, 0], rng.random((len(r), tree.legal.shape[2])), -1.0)  # the searched root's
             actions[r] = u.argmax(-1)  # uniform over the moves the search may play (Go: its pass rules), not its pick
         c = game.to_play[g]
         record["stones"].append((game.history[g] * c[:, None, None]).reshape(len(g), -1, N, N))

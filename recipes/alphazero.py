@@ -312,7 +312,8 @@ def initial_network(cfg: Config) -> AlphaZeroNet:
 # --- evaluation --------------------------------------------------------------------------------------------------
 def perfect_play(cfg: Config) -> Minimax | None:
     """The solver of the run's board when it is small enough to solve (at most 9 points), else None."""
-    return Minimax(make_game(cfg, 1)) if make_game(cfg, 1).num_points <= 9 else None
+    game = make_game(cfg, 1)
+    return Minimax(game) if game.num_points <= 9 else None
 
 
 def eval_player(cfg: Config, evaluate, simulations: int, opening_moves: int | None = None):
